@@ -1,0 +1,360 @@
+"""Exact solutions of the paper in JAX: the fixed-s0 shape, theta_eq(s0), F(s0), and equilibria.
+
+Conventions (PHYSICS.md): lengths in L, energies in gamma L per hair (gamma Dy L in 3D), angles in
+radians; psi is the tangent angle from +z toward +x, alpha the direction of the interface force on
+the tip, Omega the root inclination.
+
+The shape at fixed contact point s0 (paper eqs. selfConsistencyBase/Join/Angle) reduces to one
+scalar root in the elliptic modulus k (PHYSICS.md, "Exact solution"). With u = w (1 - s0),
+cd = cn/dn, sd = sn/dn (parameter m = k^2) and k' = sqrt(1 - m):
+
+    alpha - psi0  = 2 arccos(k cd(u|m))            (join of the two segments)
+    psi0 - Omega  = 2 s0 w k k' sd(u|m)            (curvature continuity)
+    cos(alpha)    = -(psi0 - Omega)/(w^2 D s0) = -2 k k' sd / (w D)   (P1),   alpha = pi/2 (P2)
+    alpha - psi_tip = 2 arccos(k)
+
+The physical branch has a contact angle in (0, pi), i.e. cd(u) > 0, i.e. u < K(m) (one lobe of the
+elastica above s0), and for P1 alpha in [pi/2, pi]. On that domain the root is searched in
+y = log(1 - m), which resolves m -> 1 (stiff interface pull on floppy hairs); the root closest to
+m = 1 is the physical one (checked against discrete minimisation, see tests). The P1 condition is
+written with arccos (not cos) so that it has no periodic spurious roots.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import partial
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from jaxhair.elliptic import ellipe, ellipeinc, ellipj
+from jaxhair.params import HairParams, Scene, root_angle, wetting_angles
+from jaxhair.roots import solve_root
+
+# Reasons a shape solve can fail (bit flags, combined with |).
+SHAPE_OK = 0
+SHAPE_NO_ROOT = 1  # no root on the physical branch (e.g. hairs would overlap, D too small)
+SHAPE_SATURATED = 2  # u >= K(1 - 4 eps): the elliptic parameter m is not representable (w huge)
+SHAPE_NOT_FINITE = 4
+
+_SHAPE_REASONS = {
+    SHAPE_NO_ROOT: "no physical root of the shape equations (hairs overlap or D too small)",
+    SHAPE_SATURATED: "elliptic parameter m within rounding of 1 (w (1 - s0) too large)",
+    SHAPE_NOT_FINITE: "non-finite value in the shape solution",
+}
+
+# y = log(1 - m) is scanned on this many points, then refined by multisection rounds.
+_N_GRID = 8
+_N_ROUNDS = 16
+
+
+def shape_failure_reason(code) -> str:
+    """Readable text for a shape ``reason`` code (host side)."""
+    code = int(code)
+    if code == SHAPE_OK:
+        return "ok"
+    return "; ".join(text for bit, text in _SHAPE_REASONS.items() if code & bit)
+
+
+class Shape(NamedTuple):
+    """Exact P1/P2 hair shape at fixed s0. Angles in radians.
+
+    Attributes:
+        k: elliptic modulus ``cos((alpha - psi_tip)/2)`` of the upper segment.
+        alpha: direction of the interface force on the tip, from +z.
+        psi0: tangent angle at the contact point s0.
+        psi_tip: tangent angle at the tip, psi(L).
+        ok: whether a physical solution was found.
+        reason: 0 if ok, else bit flags (see :func:`shape_failure_reason`).
+    """
+
+    k: jax.Array
+    alpha: jax.Array
+    psi0: jax.Array
+    psi_tip: jax.Array
+    ok: jax.Array
+    reason: jax.Array
+
+
+class _Solution(NamedTuple):
+    shape: Shape
+    m: jax.Array
+    sn: jax.Array
+    cn: jax.Array
+    dn: jax.Array
+
+
+def _angles(state, y, s0, w, D, omega):
+    """Shape quantities at y = log(1 - m), and the residual of the third shape equation."""
+    p = jnp.exp(y)
+    m = 1.0 - p
+    k, kp = jnp.sqrt(m), jnp.sqrt(p)
+    u = w * (1.0 - s0)
+    sn, cn, dn, _ = ellipj(u, m)
+    cd, sd = cn / dn, sn / dn
+    curv = 2.0 * k * kp * sd  # = (psi0 - Omega) / (s0 w): lower-segment curvature over w
+    psi0 = omega + s0 * w * curv
+    alpha = psi0 + 2.0 * jnp.arccos(jnp.clip(k * cd, -1.0, 1.0))
+    psi_tip = alpha - 2.0 * jnp.arccos(k)
+    if state == "P1":
+        target = jnp.arccos(jnp.clip(-curv / (w * D), -1.0, 1.0))
+    else:
+        target = 0.5 * jnp.pi
+    # Past the elastica's inflection (cd <= 0, u >= K(m)) the contact angle would leave
+    # (0, pi): that side is unphysical and counts as positive, where the physical residual ends.
+    residual = jnp.where(cd > 0, alpha - target, 1.0)
+    return residual, (m, sn, cn, dn, alpha, psi0, psi_tip)
+
+
+def _k_max_u(dtype):
+    """Largest u = w (1 - s0) with a representable root: K(1 - 4 eps) = ln(4/sqrt(4 eps))."""
+    return math.log(4.0 / math.sqrt(4.0 * float(jnp.finfo(dtype).eps)))
+
+
+def _solve_shape(state, s0, w, D, omega) -> _Solution:
+    dtype = jnp.result_type(s0, w, D, omega, float)
+    y_min = math.log(4.0 * float(jnp.finfo(dtype).eps))
+    grid = jnp.linspace(y_min, 0.0, _N_GRID, dtype=dtype)  # the root nearest m = 1 is physical
+    root = solve_root(lambda y: _angles(state, y, s0, w, D, omega)[0], grid, n_rounds=_N_ROUNDS)
+    _, (m, sn, cn, dn, alpha, psi0, psi_tip) = _angles(state, root.x, s0, w, D, omega)
+    saturated = w * (1.0 - s0) >= _k_max_u(dtype)
+    # A converged root has a residual at rounding level; a jump onto the unphysical side does not.
+    found = root.found & (root.residual < 1e-6) & ~saturated
+    finite = jnp.isfinite(alpha) & jnp.isfinite(psi0) & jnp.isfinite(psi_tip)
+    reason = (
+        jnp.where(found | saturated, 0, SHAPE_NO_ROOT)
+        | jnp.where(saturated, SHAPE_SATURATED, 0)
+        | jnp.where(finite, 0, SHAPE_NOT_FINITE)
+    )
+    shape = Shape(jnp.sqrt(m), alpha, psi0, psi_tip, reason == 0, reason)
+    return _Solution(shape, m, sn, cn, dn)
+
+
+def _energy(sol: _Solution, s0, w, D, theta_shape):
+    """Corrected eq. freeEnergyExplicit from a shape solution. chi0 = am(K - u) is recovered as
+    atan2(sn(K - u), cn(K - u)) = atan2(cn(u), k' sn(u)), which stays accurate near pi/2."""
+    sh = sol.shape
+    chi0 = jnp.arctan2(sol.cn, jnp.sqrt(1.0 - sol.m) * sol.sn)
+    return (
+        jnp.cos(sh.alpha - sh.psi_tip)
+        - s0 * jnp.cos(sh.alpha - sh.psi0)
+        - (1.0 - s0) * (jnp.cos(theta_shape) + 2.0)
+        + (4.0 / w) * (ellipe(sol.m) - ellipeinc(chi0, sol.m))
+        - D * (1.0 - jnp.sin(sh.alpha))
+    )
+
+
+def _broadcast_inputs(scene, params, s0):
+    theta_shape, theta_pin = wetting_angles(scene, params)
+    arrays = jnp.broadcast_arrays(
+        *(jnp.asarray(x, float) for x in (s0, params.w, params.D, theta_shape, theta_pin)),
+        jnp.asarray(root_angle(scene, params), float),
+    )
+    return arrays
+
+
+@partial(jax.jit, static_argnums=0)
+def shape_fixed_s0(scene: Scene, params: HairParams, s0) -> Shape:
+    """Exact equilibrium shape of the hair for a fixed contact point ``s0`` in [0, 1].
+
+    Independent of theta (theta only selects which s0 is an equilibrium, see :func:`theta_eq`).
+    Differentiable in s0, w, D and omega by the implicit function theorem.
+    """
+    s0, w, D, _, _, omega = _broadcast_inputs(scene, params, s0)
+    return _map(lambda *a: _solve_shape(scene.state, *a).shape, s0, w, D, omega)
+
+
+@partial(jax.jit, static_argnums=0)
+def theta_eq(scene: Scene, params: HairParams, s0):
+    """Contact angle that makes ``s0`` an equilibrium, ``theta_eq = pi - alpha + psi0``
+    (paper eq. young2DHair) [rad]. In 3D it is to be compared with the Cassie angle.
+    NaN where the shape solve fails."""
+    sh = shape_fixed_s0(scene, params, s0)
+    return jnp.where(sh.ok, jnp.pi - sh.alpha + sh.psi0, jnp.nan)
+
+
+@partial(jax.jit, static_argnums=0)
+def free_energy(scene: Scene, params: HairParams, s0):
+    """Reduced free energy F(s0) per hair relative to F, in gamma L (paper eq.
+    freeEnergyExplicit, corrected as in PHYSICS.md):
+
+        F = cos(alpha - psi_tip) - s0 cos(alpha - psi0) - (1 - s0)(cos theta + 2)
+            + (4/w) [E(k) - E(chi0|k)] - D (1 - sin alpha),
+
+    with chi0 = am(K - u), sin chi0 = cd(u). theta is the Young angle (Cassie angle in 3D).
+    NaN where the shape solve fails (see :func:`shape_fixed_s0` for the reason).
+    """
+    s0, w, D, theta_shape, _, omega = _broadcast_inputs(scene, params, s0)
+
+    def one(s0_, w_, D_, th_, om_):
+        sol = _solve_shape(scene.state, s0_, w_, D_, om_)
+        return jnp.where(sol.shape.ok, _energy(sol, s0_, w_, D_, th_), jnp.nan)
+
+    return _map(one, s0, w, D, theta_shape, omega)
+
+
+def psi_profile(scene: Scene, params: HairParams, s0, s):
+    """Exact tangent angle psi(s) [rad] of the fixed-s0 shape at arc lengths ``s`` (last axis
+    of ``s`` is the profile; the other inputs must be scalars or broadcast with ``s[..., 0]``).
+
+    Lower segment: psi = Omega + (psi0 - Omega) s/s0 (constant curvature). Upper segment:
+    cos((alpha - psi(s))/2) = k cd(w (1 - s) | k^2) (paper eq. rodform).
+    """
+    sh = shape_fixed_s0(scene, params, s0)
+    omega = root_angle(scene, params)
+    s = jnp.asarray(s, float)
+    ex = lambda a: jnp.asarray(a)[..., None]  # noqa: E731 - broadcast against the profile axis
+    k, alpha, psi0 = ex(sh.k), ex(sh.alpha), ex(sh.psi0)
+    s0_, w_, om_ = ex(s0), ex(params.w), ex(omega)
+    sn, cn, dn, _ = ellipj(w_ * (1.0 - s), k**2)
+    upper = alpha - 2.0 * jnp.arccos(jnp.clip(k * cn / dn, -1.0, 1.0))
+    lower = om_ + (psi0 - om_) * s / jnp.where(s0_ > 0, s0_, 1.0)
+    return jnp.where(s <= s0_, lower, upper)
+
+
+def hair_curve(psi, s):
+    """Positions (x, z) of a hair from its tangent angles ``psi`` at arc lengths ``s`` (last axis),
+    rooted at the origin, by the trapezoid rule. Used for drawing and for interface geometry."""
+    ds = jnp.diff(s, axis=-1)
+    dx = 0.5 * (jnp.sin(psi[..., 1:]) + jnp.sin(psi[..., :-1])) * ds
+    dz = 0.5 * (jnp.cos(psi[..., 1:]) + jnp.cos(psi[..., :-1])) * ds
+    zero = jnp.zeros_like(s[..., :1])
+    return (
+        jnp.concatenate([zero, jnp.cumsum(dx, -1)], -1),
+        jnp.concatenate([zero, jnp.cumsum(dz, -1)], -1),
+    )
+
+
+# ---------------------------------------------------------------- energies of the other states
+
+
+def suspended_energy(params: HairParams):
+    """Free energy of the fully suspended state F: zero by definition (the reference)."""
+    return jnp.zeros_like(jnp.asarray(params.w, float))
+
+
+def collapsed_energy(scene: Scene, params: HairParams):
+    """Free energy of the collapsed state C per hair relative to F.
+
+    2D: ``F_C = -D - cos(theta)(D + 2)`` (paper, Sec. 2D model), in gamma L.
+    3D: per unit cell in gamma Dy L, the flat interface (Dx Dy) disappears, the substrate (Dx Dy,
+    the hair footprint pi a^2 neglected) and the whole hair surface (2 pi a L) are wetted:
+    ``-D - cos(theta_Y)(D + 2 pi a/Dy)``.
+    """
+    theta = params.theta
+    if scene.three_d:
+        return -params.D - jnp.cos(theta) * (params.D + 2.0 * jnp.pi * params.a_over_dy)
+    return -params.D - jnp.cos(theta) * (params.D + 2.0)
+
+
+def unzipped_energy(scene: Scene, params: HairParams):
+    """Free energy of the unzipped state U per hair relative to F, in gamma L.
+
+    U is the doublet with s0 -> 0 whose lower gaps (length D per pair) are wetted down to the
+    substrate: per hair the interface D/2 is removed and D/2 of substrate wetted, so
+    ``F_U = F_P2(s0 = 0) - (D/2)(1 + cos theta)``.
+    """
+    if scene.state != "P2":
+        raise ValueError("unzipped_energy needs a doublet scene (state='P2')")
+    theta_shape, _ = wetting_angles(scene, params)
+    return free_energy(scene, params, 0.0) - 0.5 * params.D * (1.0 + jnp.cos(theta_shape))
+
+
+# ---------------------------------------------------------------- equilibria at given theta
+
+
+class Equilibria(NamedTuple):
+    """Interior equilibria s0 in (0, 1) of F(s0) at given parameters (trailing root axis).
+
+    Attributes:
+        s0: contact points, sorted increasing; NaN where ``valid`` is False.
+        energy: F(s0) [gamma L].
+        alpha, psi0, psi_tip: shape angles [rad].
+        dtheta_ds0: d theta_eq / d s0; an equilibrium is stable iff it is > 0 (eq. stabilityYoung).
+        stable: ``dtheta_ds0 > 0``.
+        pinned: Gibbs pinning at the tip, ``alpha - psi_tip < theta_pin`` (eq. depin; the
+            anti-Cassie angle in 3D).
+        valid: whether this slot holds an equilibrium.
+        suspended_metastable: the F end (s0 = 1) is a one-sided minimum, theta > theta_eq(1).
+    """
+
+    s0: jax.Array
+    energy: jax.Array
+    alpha: jax.Array
+    psi0: jax.Array
+    psi_tip: jax.Array
+    dtheta_ds0: jax.Array
+    stable: jax.Array
+    pinned: jax.Array
+    valid: jax.Array
+    suspended_metastable: jax.Array
+
+
+@partial(jax.jit, static_argnums=0, static_argnames=("n_scan", "max_roots"))
+def equilibria(scene: Scene, params: HairParams, *, n_scan: int = 64, max_roots: int = 4):
+    """All interior equilibria of the reduced free energy at the given parameters.
+
+    ``theta_eq(s0) - theta`` is sampled on ``n_scan`` intervals of [0, 1] and every sign change
+    (up to ``max_roots``, the lowest s0 first) is refined by multisection. Batched over the
+    broadcast shape of the parameters; the root axis is last.
+    """
+    _, w, D, theta_shape, theta_pin, omega = _broadcast_inputs(scene, params, 0.0)
+    dtype = w.dtype
+    grid = jnp.linspace(0.0, 1.0, n_scan + 1, dtype=dtype)
+    state = scene.state
+
+    def one(th, th_pin, w_, D_, om):
+        def teq(s0):
+            sh = _solve_shape(state, s0, w_, D_, om).shape
+            return jnp.where(sh.ok, jnp.pi - sh.alpha + sh.psi0, jnp.nan)
+
+        values = jax.vmap(teq)(grid) - th
+        # A zero counts as positive, so a root on a grid node is found once, not twice.
+        change = ((values[1:] < 0) != (values[:-1] < 0)) & jnp.isfinite(values[1:] + values[:-1])
+        order = jnp.argsort(~change, stable=True)[:max_roots]
+
+        def refine(i):
+            sub = jnp.linspace(grid[i], grid[i + 1], 8, dtype=dtype)
+            return solve_root(lambda x: teq(x) - th, sub, n_rounds=13).x
+
+        s0 = jax.vmap(refine)(order)
+
+        def observables(x):
+            sol = _solve_shape(state, x, w_, D_, om)
+            sh = sol.shape
+            t = jnp.pi - sh.alpha + sh.psi0
+            return t, (_energy(sol, x, w_, D_, th), sh)
+
+        def with_slope(x):
+            (_, aux), (slope, _) = jax.jvp(observables, (x,), (jnp.ones_like(x),))
+            return aux, slope
+
+        (energy, sh), dteq = jax.vmap(with_slope)(s0)
+        # s0 = 1 is the F state and s0 = 0 the C/U limit, reported separately, not as P states.
+        valid = change[order] & sh.ok & (s0 > 1e-9) & (s0 < 1.0 - 1e-9)
+        nan = jnp.nan
+        return Equilibria(
+            s0=jnp.where(valid, s0, nan),
+            energy=jnp.where(valid, energy, nan),
+            alpha=jnp.where(valid, sh.alpha, nan),
+            psi0=jnp.where(valid, sh.psi0, nan),
+            psi_tip=jnp.where(valid, sh.psi_tip, nan),
+            dtheta_ds0=jnp.where(valid, dteq, nan),
+            stable=valid & (dteq > 0),
+            pinned=valid & (sh.alpha - sh.psi_tip < th_pin),
+            valid=valid,
+            # theta_eq(1) = pi/2 + Omega exactly (straight hair, alpha = pi/2).
+            suspended_metastable=th > 0.5 * jnp.pi + om,
+        )
+
+    return _map(one, theta_shape, theta_pin, w, D, omega)
+
+
+def _map(fun, *args):
+    """vmap a scalar function over the broadcast shape of ``args`` (flattened and restored)."""
+    shape = args[0].shape
+    flat = [a.reshape(-1) for a in args]
+    out = jax.vmap(fun)(*flat)
+    return jax.tree_util.tree_map(lambda o: o.reshape(shape + o.shape[1:]), out)

@@ -1,0 +1,289 @@
+"""The analytic core against an independent discretisation, the paper's statements, and itself
+under jit / vmap / grad."""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from helpers import assert_close, assert_loop_vmap_jit_agree, observed_order
+
+import jaxhair as jh
+from jaxhair import analytic as an
+
+try:
+    import reference_rod as ref
+except ImportError:  # pragma: no cover - run from the repository root
+    from tests import reference_rod as ref
+
+DEG = math.pi / 180.0
+
+# (state, s0, w, D, omega) points covering P1, P1 with tilt (both signs), P2, stiff and floppy.
+REFERENCE_CASES = [
+    ("P1", 0.6, 1.5, 2.0, 0.0),
+    ("P1", 0.2, 0.8, 2.0, 0.0),
+    ("P1", 0.5, 1.0, 2.0, 5 * DEG),
+    ("P1", 0.5, 1.0, 2.0, -5 * DEG),
+    ("P1", 0.3, 3.0, 3.0, 0.0),
+    ("P1", 0.8, 0.3, 1.0, 0.0),
+    ("P2", 0.4, 2.0, 2.0, 0.0),
+    ("P2", 0.1, 1.0, 2.0, 0.0),
+    ("P2", 0.7, 2.5, 4.0, 0.0),
+]
+
+
+def _scene(state, omega):
+    return jh.Scene(state, tilted=omega != 0.0)
+
+
+@pytest.mark.parametrize("state,s0,w,D,omega", REFERENCE_CASES)
+def test_free_energy_matches_independent_discretisation(state, s0, w, D, omega):
+    """F(s0), alpha and psi_tip agree with a scipy-minimised fine discretisation (O(h^2), so
+    Richardson-extrapolated from n = 128, 256). The extrapolated reference is accurate to about
+    1e-10 here (its own convergence study, tests/test_reference_rod.py); 1e-8 leaves room."""
+    theta = 100 * DEG
+    coarse = ref.minimise_fixed_s0(state, s0, w, D, theta, omega=omega, n=128)
+    fine = ref.minimise_fixed_s0(state, s0, w, D, theta, omega=omega, n=256)
+    scene = _scene(state, omega)
+    p = jh.HairParams(theta=theta, w=w, D=D, omega=omega)
+    sh = jh.shape_fixed_s0(scene, p, s0)
+    assert bool(sh.ok)
+    for name, exact in [
+        ("energy", jh.free_energy(scene, p, s0)),
+        ("alpha", sh.alpha),
+        ("psi_tip", sh.psi_tip),
+        ("psi0", sh.psi0),
+    ]:
+        extrapolated = ref.richardson(coarse[name], fine[name])
+        assert_close(exact, extrapolated, atol=1e-8, what=f"{name} at {state, s0, w, D, omega}")
+        # and the unextrapolated error is the size of the discretisation error, not smaller
+        assert abs(float(exact) - fine[name]) < 4 * abs(fine[name] - coarse[name]) + 1e-12
+
+
+@pytest.mark.parametrize("state,omega", [("P1", 0.0), ("P1", 5 * DEG), ("P2", 0.0)])
+def test_suspended_end_has_zero_energy(state, omega):
+    """At s0 = 1 the hair is straight, alpha = pi/2 and F = 0 (PHYSICS.md check)."""
+    scene = _scene(state, omega)
+    p = jh.HairParams(theta=80 * DEG, w=jnp.array([0.2, 1.0, 3.0]), D=2.0, omega=omega)
+    sh = jh.shape_fixed_s0(scene, p, 1.0)
+    assert_close(jh.free_energy(scene, p, 1.0), 0.0, atol=1e-14, what="F(1)")
+    assert_close(sh.alpha, math.pi / 2, atol=1e-14, what="alpha(1)")
+    assert_close(sh.psi_tip, omega, atol=1e-14, what="psi_tip(1)")
+    assert_close(sh.k, math.cos((math.pi / 2 - omega) / 2), atol=1e-14, what="k(1)")
+
+
+@pytest.mark.parametrize("state,omega", [("P1", 0.0), ("P1", 5 * DEG), ("P2", 0.0)])
+def test_energy_derivative_is_young_force(state, omega):
+    """dF/ds0 = cos(theta) - cos(theta_eq(s0)) (PHYSICS.md identity), by autodiff through the
+    implicit root, at several s0: checks F, theta_eq and the implicit derivative together."""
+    scene = _scene(state, omega)
+    theta = 100 * DEG
+    for w in (0.7, 1.6):
+        p = jh.HairParams(theta=theta, w=w, D=2.0, omega=omega)
+        s0 = jnp.linspace(0.05, 0.95, 7)
+        dF = jax.vmap(jax.grad(lambda x, p=p: jh.free_energy(scene, p, x)))(s0)
+        expected = jnp.cos(theta) - jnp.cos(jh.theta_eq(scene, p, s0))
+        assert_close(dF, expected, atol=1e-11, what=f"dF/ds0 at w={w}")
+
+
+def test_gradients_match_finite_differences():
+    """Jacobian of (F, theta_eq) in every numeric input (s0, w, D, omega, theta) agrees with
+    central differences (h = 1e-6: truncation ~1e-12, rounding ~1e-10 in the quotient)."""
+    scene = jh.Scene("P1", tilted=True)
+    x0 = jnp.array([0.45, 1.3, 2.2, 0.07, 1.9])  # s0, w, D, omega, theta
+
+    def outputs(x):
+        p = jh.HairParams(theta=x[4], w=x[1], D=x[2], omega=x[3])
+        return jnp.stack([jh.free_energy(scene, p, x[0]), jh.theta_eq(scene, p, x[0])])
+
+    jac = jax.jacfwd(outputs)(x0)
+    h = 1e-6
+    steps = h * jnp.eye(5)
+    plus, minus = jax.vmap(outputs)(x0 + steps), jax.vmap(outputs)(x0 - steps)
+    fd = ((plus - minus) / (2 * h)).T
+    assert_close(jac, fd, rtol=1e-6, atol=1e-8, what="d(F, theta_eq)/d(s0, w, D, omega, theta)")
+    assert abs(float(jac[1, 4])) == 0.0  # theta_eq does not depend on theta
+
+
+def test_loop_vmap_jit_agree():
+    scene = jh.Scene("P1", tilted=True)
+    rng = np.random.default_rng(0)
+    s0 = jnp.asarray(rng.uniform(0.05, 0.95, 6))
+    w = jnp.asarray(rng.uniform(0.3, 3.0, 6))
+    omega = jnp.asarray(rng.uniform(-0.1, 0.1, 6))
+
+    def fun(s0_, w_, om_):
+        p = jh.HairParams(theta=1.7, w=w_, D=2.0, omega=om_)
+        sh = jh.shape_fixed_s0(scene, p, s0_)
+        return sh.alpha, sh.psi_tip, jh.free_energy(scene, p, s0_)
+
+    assert_loop_vmap_jit_agree(fun, (s0, w, omega))
+
+
+def test_critical_point_is_where_fold_becomes_continuous():
+    """w0 = sqrt(L/D) = 1/sqrt(2) for D = 2 (eq. criticalPoint): d theta_eq/d s0 at s0 = 1
+    changes sign there, equal to 1/D - w^2 (eq. thetaPrime), and the P1 -> F fold leaves s0 = 1."""
+    scene = jh.Scene("P1")
+    theta_c, w_c, ok = jh.critical_point(scene, 2.0)
+    assert bool(ok)
+    assert_close(w_c, 1 / math.sqrt(2), atol=1e-9, what="w0")
+    assert_close(theta_c, math.pi / 2, atol=1e-12, what="theta at critical point")
+    assert_close(jh.critical_w(2.0), 1 / math.sqrt(2), atol=1e-15)
+    for w in (0.4, 0.6, 0.9, 1.3):
+        p = jh.HairParams(theta=math.pi / 2, w=w, D=2.0)
+        slope = jax.grad(lambda x, p=p: jh.theta_eq(scene, p, x))(1.0)
+        assert_close(slope, 0.5 - w**2, atol=1e-8, what=f"d theta_eq/d s0 at s0=1, w={w}")
+    fold = jh.fold_curve(scene, jnp.array([0.5, 0.70, 0.72, 0.8, 1.25]), 2.0)
+    assert np.all(np.asarray(fold.valid))
+    s0 = np.asarray(fold.s0)
+    assert s0[0] == 1.0 and s0[1] == 1.0  # below w0 the maximum of theta_eq is the F end
+    assert 0.8 < s0[2] < 1.0 and s0[3] < s0[2] and s0[4] < s0[3]  # continuous departure
+    assert_close(fold.theta[:2], math.pi / 2, atol=1e-12)
+    assert np.all(np.diff(np.asarray(fold.theta[1:])) > 0)  # P1 -> F moves to higher theta
+
+
+def test_q1_never_stable():
+    """The RHS of eq. depinExplicit decreases monotonically in theta for all lambda/D, so no
+    Q1 state is stable (paper, Sec. Singlets)."""
+    theta = jnp.linspace(2 * DEG, 89.5 * DEG, 80)
+    for lam_over_D in (0.05, 0.2, 0.4, 0.6, 1.0):
+        lam = jnp.full_like(theta, lam_over_D)
+        rhs = jh.depinning_rhs(theta, lam)
+        real = np.asarray(jnp.isfinite(rhs))
+        slope = jax.vmap(jax.grad(jh.depinning_rhs))(theta, lam)
+        assert real.sum() > 10
+        assert np.all(np.asarray(slope)[real] < 0), f"not decreasing at lambda/D={lam_over_D}"
+
+
+def test_depinning_closed_form_matches_generic_solution_and_ends_at_critical_point():
+    """eq. depinExplicit (solved for w) equals the generic depinning curve solved from the
+    shape equations, its s0 = 0 end is eq. cusp, and it ends at the critical point."""
+    scene = jh.Scene("P1")
+    curve = jh.depinning_curve(scene, jnp.array([0.0, 0.2, 0.5, 0.8, 0.95]), 2.0)
+    assert np.all(np.asarray(curve.valid))
+    closed = jh.depinning_w(curve.theta, 2.0)
+    assert_close(closed, curve.w, rtol=1e-9, what="depinExplicit vs generic")
+    theta_cusp, w_cusp = jh.cusp(2.0)
+    assert_close(curve.theta[0], theta_cusp, atol=1e-9, what="cusp theta")
+    assert_close(curve.w[0], w_cusp, atol=1e-9, what="cusp w")
+    # Approaching 90 deg the depinning w tends to w0 like sqrt(90 deg - theta).
+    deltas = np.array([1.0, 0.1, 0.01])
+    gaps = np.abs(np.asarray(jh.depinning_w((90 - deltas) * DEG, 2.0)) - 1 / math.sqrt(2))
+    assert abs(observed_order(gaps, 1 / deltas) - 0.5) < 0.1 and gaps[-1] < 0.015
+
+
+def test_rigid_inclined_is_small_w_limit_of_p1_plus():
+    """eq. rigidInclined is the w -> 0 limit of the P1+ equilibrium (90 < theta < 90 + Omega)."""
+    scene = jh.Scene("P1", tilted=True)
+    omega, D = 5 * DEG, 2.0
+    for theta in (91 * DEG, 93 * DEG, 94.5 * DEG):
+        expected = float(jh.rigid_inclined_s0(theta, D, omega))
+        errs = []
+        for w in (0.02, 0.01):
+            eq = jh.equilibria(scene, jh.HairParams(theta=theta, w=w, D=D, omega=omega))
+            s0 = np.asarray(eq.s0)[np.asarray(eq.valid)]
+            assert s0.size == 1
+            errs.append(abs(s0[0] - expected))
+        assert errs[1] < 1e-3 and errs[1] < 0.5 * errs[0], (theta, errs)
+
+
+def test_cassie_angle_is_90_near_57_deg():
+    """Fig. 8 parameters a = L/32, Dy = 4a: theta_C = 90 deg at theta_Y of about 57 deg."""
+    theta_y = float(jh.young_from_cassie(math.pi / 2, 0.25))
+    assert abs(theta_y / DEG - 57.0) < 0.5
+    assert_close(jh.cassie_angle(theta_y, 0.25), math.pi / 2, atol=1e-12)
+    t = np.linspace(0.1, 3.0, 7)
+    cos_c = -1 + 0.5 * (np.sin(t) + (np.pi - t) * np.cos(t))
+    cos_bar = 1 - 0.5 * (np.sin(t) - t * np.cos(t))
+    assert_close(jnp.cos(jh.cassie_angle(t, 0.25)), cos_c, atol=1e-14)
+    assert_close(jnp.cos(jh.anti_cassie_angle(t, 0.25)), cos_bar, atol=1e-14)
+    assert_close(jh.young_from_anti_cassie(jh.anti_cassie_angle(t, 0.25), 0.25), t, atol=1e-10)
+
+
+def test_equilibrium_matches_free_s0_discrete_minimum():
+    """An interior analytic equilibrium that is stable agrees with the discrete minimum over s0."""
+    scene = jh.Scene("P1")
+    eq = jh.equilibria(scene, jh.HairParams(theta=math.pi / 2, w=1.5, D=2.0))
+    stable = np.asarray(eq.stable)
+    assert stable.sum() == 1
+    s0 = float(np.asarray(eq.s0)[stable][0])
+    r1 = ref.minimise_free_s0("P1", 1.5, 2.0, math.pi / 2, n=128, s0_init=0.5)
+    r2 = ref.minimise_free_s0("P1", 1.5, 2.0, math.pi / 2, n=256, s0_init=0.5)
+    assert_close(s0, ref.richardson(r1["s0"], r2["s0"]), atol=1e-7, what="s0")
+    energy = float(np.asarray(eq.energy)[stable][0])
+    assert_close(energy, ref.richardson(r1["energy"], r2["energy"]), atol=1e-8, what="F")
+
+
+def test_equilibria_classification_at_known_points():
+    """theta = 110 deg, w = 2.25: an unstable maximum near s0 = 1 (the barrier) and a stable
+    pinned P1 (Fig. 3b); theta = 70 deg, w = 0.25 is depinned (Fig. 3c, dotted)."""
+    scene = jh.Scene("P1")
+    eq = jh.equilibria(scene, jh.HairParams(theta=110 * DEG, w=2.25, D=2.0))
+    valid = np.asarray(eq.valid)
+    assert valid.sum() == 2
+    stable = np.asarray(eq.stable)[valid]
+    s0 = np.asarray(eq.s0)[valid]
+    assert stable.tolist() == [True, False] and s0[1] > s0[0]
+    assert bool(np.asarray(eq.pinned)[valid][0])
+    assert bool(eq.suspended_metastable)
+    eq = jh.equilibria(scene, jh.HairParams(theta=70 * DEG, w=0.25, D=2.0))
+    valid = np.asarray(eq.valid)
+    assert valid.sum() == 1 and not bool(np.asarray(eq.pinned)[valid][0])
+    assert not bool(eq.suspended_metastable)
+
+
+def test_doublet_boundaries():
+    """P2 -> U at theta = 90 deg for every w (theta_eq(0) = 90 deg, paper Sec. Doublets), the
+    P2 shape does not depend on D, and U -> C lies below 90 deg."""
+    scene = jh.Scene("P2")
+    w = jnp.array([0.5, 1.0, 2.0, 3.0])
+    unzip = jh.collapse_curve(scene, w, 2.0)
+    assert_close(unzip.theta, math.pi / 2, atol=1e-12)
+    for D in (2.0, 5.0):
+        sh = jh.shape_fixed_s0(scene, jh.HairParams(theta=2.0, w=w, D=D), 0.3)
+        assert_close(sh.psi_tip, jh.shape_fixed_s0(scene, jh.HairParams(2.0, w, 3.0), 0.3).psi_tip)
+    uc = jh.unzip_collapse_curve(scene, w)
+    assert np.all(np.asarray(uc.valid)) and np.all(np.asarray(uc.theta) < math.pi / 2)
+    assert np.all(np.diff(np.asarray(uc.theta)) < 0)  # floppier hairs hold U to lower theta
+    fold = jh.fold_curve(scene, w, 2.0)
+    assert np.all(np.asarray(fold.theta) > math.pi / 2)
+
+
+def test_failures_are_flagged_not_nan():
+    """No physical root (hairs too close for P1 at s0 = 0) and a saturated elliptic parameter
+    (w (1 - s0) beyond K(1 - 4 eps)) come back as flags with readable reasons."""
+    scene = jh.Scene("P1")
+    sh = jh.shape_fixed_s0(scene, jh.HairParams(theta=1.0, w=2.0, D=0.2), 0.0)
+    assert not bool(sh.ok) and int(sh.reason) & an.SHAPE_NO_ROOT
+    sh = jh.shape_fixed_s0(scene, jh.HairParams(theta=1.0, w=50.0, D=2.0), 0.0)
+    assert not bool(sh.ok) and int(sh.reason) & an.SHAPE_SATURATED
+    assert "rounding" in jh.shape_failure_reason(sh.reason)
+    assert jh.shape_failure_reason(0) == "ok"
+    assert np.isnan(float(jh.free_energy(scene, jh.HairParams(1.0, 50.0, 2.0), 0.0)))
+
+
+def test_state_energies():
+    p = jh.HairParams(theta=100 * DEG, w=1.0, D=2.0)
+    assert_close(jh.collapsed_energy(jh.Scene("P1"), p), -2 - math.cos(100 * DEG) * 4)
+    assert_close(jh.suspended_energy(p), 0.0)
+    u = jh.unzipped_energy(jh.Scene("P2"), p)
+    f0 = jh.free_energy(jh.Scene("P2"), p, 0.0)
+    assert_close(u, f0 - 1.0 * (1 + math.cos(100 * DEG)), atol=1e-14)
+
+
+def test_make_params_validates_with_readable_errors():
+    with pytest.raises(ValueError, match=r"theta = 4\.0 is outside the allowed range \(0, pi\)"):
+        jh.make_params(4.0, 1.0, 2.0)
+    with pytest.raises(ValueError, match="w = -1"):
+        jh.make_params(1.0, [1.0, -1.0], 2.0)
+    with pytest.raises(ValueError, match="D = nan"):
+        jh.make_params(1.0, 1.0, float("nan"))
+    with pytest.raises(ValueError, match="a_over_dy"):
+        jh.make_params(1.0, 1.0, 2.0, a_over_dy=0.7, scene=jh.Scene("P1", three_d=True))
+    with pytest.raises(ValueError, match="state must be one of"):
+        jh.Scene("Q1")
+    p = jh.make_params(1.0, [1.0, 2.0], 2.0)
+    assert p.w.shape == (2,)
