@@ -17,6 +17,7 @@ with a ``valid`` mask instead of exceptions.
 
 from __future__ import annotations
 
+from functools import partial
 from typing import NamedTuple
 
 import jax
@@ -52,14 +53,19 @@ def young_from_pin_angle(scene: Scene, theta_pin, a_over_dy):
     return theta_pin
 
 
+def _omega(scene, omega):
+    return omega if scene.tilted else 0.0
+
+
 def _params(scene, w, D, omega):
-    return HairParams(theta=jnp.zeros_like(w), w=w, D=D, omega=omega if scene.tilted else 0.0)
+    return HairParams(theta=jnp.zeros_like(w), w=w, D=D, omega=_omega(scene, omega))
 
 
 def _dteq_ds0(scene, p, s0):
     return jax.jvp(lambda x: theta_eq(scene, p, x), (s0,), (jnp.ones_like(s0),))[1]
 
 
+@partial(jax.jit, static_argnums=0, static_argnames=("n_scan",))
 def fold_curve(scene: Scene, w, D, omega=0.0, a_over_dy=0.0, *, n_scan: int = 48) -> Curve:
     """P -> F boundary: ``theta = max_{s0 in (0, 1]} theta_eq(s0)`` at each ``w`` (1D array).
 
@@ -88,6 +94,7 @@ def fold_curve(scene: Scene, w, D, omega=0.0, a_over_dy=0.0, *, n_scan: int = 48
     return jax.vmap(one)(w)
 
 
+@partial(jax.jit, static_argnums=0)
 def collapse_curve(scene: Scene, w, D, omega=0.0, a_over_dy=0.0) -> Curve:
     """P1 -> C (or P2 -> U) through s0 -> 0: ``theta = theta_eq(0+; w)`` at each ``w``; valid
     where the s0 -> 0 equilibrium is stable (d theta_eq/d s0 > 0) and, for P1, pinned."""
@@ -114,6 +121,7 @@ def _pin_angle(scene, theta_y, a_over_dy):
     return theta_y
 
 
+@partial(jax.jit, static_argnums=0, static_argnames=("n_scan",))
 def depinning_curve(
     scene: Scene, s0, D, omega=0.0, a_over_dy=0.0, *, w_min=0.02, w_max=20.0, n_scan=48
 ) -> Curve:
@@ -140,6 +148,7 @@ def depinning_curve(
     return jax.vmap(one)(s0)
 
 
+@partial(jax.jit, static_argnums=0)
 def unzip_collapse_curve(scene: Scene, w, a_over_dy=0.0) -> Curve:
     """U -> C: the bridging interface of the unzipped doublet depins from the tips,
     ``theta_pin = pi/2 - psi_tip`` of the doublet shape at s0 = 0 (independent of D)."""
@@ -157,9 +166,11 @@ def unzip_collapse_curve(scene: Scene, w, a_over_dy=0.0) -> Curve:
     return jax.vmap(one)(w)
 
 
+@partial(jax.jit, static_argnums=0)
 def critical_point(scene: Scene, D, omega=0.0, a_over_dy=0.0, *, w_min=0.01, w_max=20.0):
     """Where the P -> F fold leaves the F end: the w with d theta_eq/d s0 (s0 = 1) = 0, and the
-    Young angle there (theta_eq(1) = pi/2 + Omega). Returns ``(theta_y, w, valid)``."""
+    Young angle there (theta_eq(1) = pi/2 + Omega). Returns ``(theta_y, w, valid)``; not valid
+    where the straight hair is depinned there (3D: no critical point, paper Sec. 3D)."""
     dtype = jnp.result_type(D, float)
     one = jnp.ones((), dtype)
 
@@ -170,7 +181,10 @@ def critical_point(scene: Scene, D, omega=0.0, a_over_dy=0.0, *, w_min=0.01, w_m
     root = solve_root(slope, grid, n_rounds=12)
     t = theta_eq(scene, _params(scene, root.x, D, omega), one)
     theta_y = young_from_shape_angle(scene, t, a_over_dy)
-    return theta_y, root.x, root.found & jnp.isfinite(theta_y)
+    # The straight hair (alpha - psi_tip = pi/2 - Omega) must also be pinned there; in 2D it is
+    # marginally so (the depinning curve ends here), in 3D the anti-Cassie test can fail.
+    pinned = 0.5 * jnp.pi - _omega(scene, omega) <= _pin_angle(scene, theta_y, a_over_dy) + 1e-9
+    return theta_y, root.x, root.found & jnp.isfinite(theta_y) & pinned
 
 
 def suspended_limit(scene: Scene, omega=0.0, a_over_dy=0.0):

@@ -8,6 +8,8 @@ are solved by bracketed bisection + Newton and differentiate by the implicit fun
 
 from __future__ import annotations
 
+from functools import partial
+
 import jax
 import jax.numpy as jnp
 
@@ -48,6 +50,7 @@ def young_from_anti_cassie(theta_bar, a_over_dy):
     return _invert_increasing(anti_cassie_angle, theta_bar, a_over_dy)
 
 
+@partial(jax.jit, static_argnums=0)
 def _invert_increasing(angle_fn, target, a_over_dy):
     target, a_over_dy = jnp.broadcast_arrays(jnp.asarray(target), jnp.asarray(a_over_dy))
     tiny = jnp.finfo(jnp.result_type(target, float)).eps
@@ -95,6 +98,7 @@ def depinning_rhs(theta, lam_over_D):
     return (jnp.arccos(arg) + theta - jnp.pi) / (2.0 * sc) + _tip_integral(theta)
 
 
+@jax.jit
 def depinning_w(theta, D, w_max=50.0):
     """The P1 -> C depinning curve of vertical 2D hairs, paper eq. depinExplicit solved for w at
     given theta (< 90 deg) and D: the root of ``w = depinning_rhs(theta, 1/(w D))``.
@@ -118,6 +122,7 @@ def depinning_w(theta, D, w_max=50.0):
     return _vectorize(one, theta, D)
 
 
+@jax.jit
 def cusp(D):
     """Cusp of the P1 -> C boundary (paper eq. cusp): the lowest Young angle with a metastable
     P1 for vertical 2D hairs. Solves ``K - F(arcsin tan(theta/2)) = 2/(D sqrt(cos theta))`` for

@@ -6,13 +6,21 @@ import jax
 import numpy as np
 
 
-def max_rel_or_abs_error(actual, expected, abs_floor):
-    """Worst error where each point counts relative to ``|expected|``, or absolute where
-    ``|expected| < abs_floor`` (near zeros of the function)."""
-    actual, expected = np.asarray(actual, float), np.asarray(expected, float)
-    err = np.abs(actual - expected)
-    scale = np.where(np.abs(expected) < abs_floor, abs_floor, np.abs(expected))
-    return float(np.max(err / scale) * 1.0) if err.size else 0.0
+def rel_abs_error(actual, expected, floor=1e-2):
+    """Elementwise ``|actual - expected| / max(|expected|, floor)``.
+
+    I.e. the relative error, except where the reference is smaller than ``floor`` in
+    magnitude, where it is the absolute error divided by ``floor`` (so a tolerance of 1e-13
+    means 1e-15 absolute near zeros of the function). Equal values (including equal
+    infinities and NaN == NaN) count as exact; a NaN on one side only gives NaN, which
+    fails any ``<=`` check.
+    """
+    actual = np.asarray(actual, dtype=np.float64)
+    expected = np.asarray(expected, dtype=np.float64)
+    same = (actual == expected) | (np.isnan(actual) & np.isnan(expected))
+    with np.errstate(invalid="ignore"):
+        err = np.abs(actual - expected) / np.maximum(np.abs(expected), floor)
+    return np.where(same, 0.0, err)
 
 
 def assert_close(actual, expected, *, rtol=0.0, atol=0.0, what=""):

@@ -1,0 +1,164 @@
+"""The ``jaxhair`` command: reproduce the paper's figures, boundaries and single points.
+
+Angles are degrees on the command line (radians in the Python API). Bad input exits with status 2
+and one line naming the parameter and its allowed range, before anything is computed or written.
+The command runs in float64 (it is an application, so it sets the flag; the library never does).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+
+DEG = math.pi / 180.0
+
+
+class _InputError(Exception):
+    pass
+
+
+def _require(name, value, lo, hi, allowed, *, lo_open=True, hi_open=True):
+    ok = math.isfinite(value) and (value > lo if lo_open else value >= lo)
+    ok = ok and (value < hi if hi_open else value <= hi)
+    if not ok:
+        raise _InputError(f"{name} = {value!r} is outside the allowed range {allowed}")
+
+
+def _check_common(args):
+    if getattr(args, "D", None) is not None:
+        _require("--D", args.D, 0.0, math.inf, "(0, inf)")
+    if getattr(args, "omega", None) is not None:
+        _require("--omega", args.omega, -90.0, 90.0, "(-90, 90) deg")
+    if getattr(args, "theta", None) is not None:
+        _require("--theta", args.theta, 0.0, 180.0, "(0, 180) deg")
+    if getattr(args, "w", None) is not None:
+        _require("--w", args.w, 0.0, math.inf, "(0, inf)")
+    if getattr(args, "a_over_dy", None) is not None:
+        _require("--a-over-dy", args.a_over_dy, 0.0, 0.5, "(0, 0.5]", hi_open=False)
+    if getattr(args, "state", None) == "P2" and getattr(args, "omega", 0.0):
+        raise _InputError("--omega must be 0 for --state P2 (the doublet needs vertical roots)")
+
+
+def _setup_jax():
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+
+
+def cmd_boundaries(args):
+    from jaxhair.figures import phase_boundaries
+
+    data = phase_boundaries(
+        args.state, args.D, args.omega, args.a_over_dy if args.three_d else None, args.w_max
+    )
+    out = {
+        "critical_point": data["critical_point"],
+        "curves": {k: v.tolist() for k, v in data["curves"].items()},
+    }
+    if args.state == "P1":
+        out["cusp"] = data["cusp"]
+    print(json.dumps(out) if args.json else _pretty(out))
+
+
+def _pretty(out):
+    lines = []
+    for key in ("critical_point", "cusp"):
+        if key in out:
+            lines.append(f"{key}: {out[key]}")
+    for name, pts in out["curves"].items():
+        lines.append(f"{name}: {len(pts)} points")
+    return "\n".join(lines)
+
+
+def cmd_point(args):
+    import jax.numpy as jnp
+    import numpy as np
+
+    from jaxhair import analytic
+    from jaxhair.params import HairParams, Scene
+
+    scene = Scene(args.state, tilted=args.omega != 0.0, three_d=args.three_d)
+    p = HairParams(
+        theta=jnp.asarray(args.theta * DEG),
+        w=jnp.asarray(args.w),
+        D=jnp.asarray(args.D),
+        omega=jnp.asarray(args.omega * DEG),
+        a_over_dy=jnp.asarray(args.a_over_dy),
+    )
+    eq = analytic.equilibria(scene, p)
+    rows = []
+    for i in np.flatnonzero(np.asarray(eq.valid)):
+        rows.append(
+            {
+                "s0": float(eq.s0[i]),
+                "alpha_deg": float(eq.alpha[i]) / DEG,
+                "psi_tip_deg": float(eq.psi_tip[i]) / DEG,
+                "energy": float(eq.energy[i]),
+                "stable": bool(eq.stable[i]),
+                "pinned": bool(eq.pinned[i]),
+            }
+        )
+    out = {"analytic": rows, "suspended_metastable": bool(eq.suspended_metastable)}
+    print(json.dumps(out) if args.json else json.dumps(out, indent=2))
+
+
+def cmd_reproduce(args):
+    from jaxhair.reproduce import reproduce
+
+    t0 = time.perf_counter()
+    written = reproduce(args.out, progress=not args.quiet)
+    if not args.quiet:
+        print(f"wrote {len(written)} files to {args.out} in {time.perf_counter() - t0:.0f} s")
+
+
+def _parser():
+    ap = argparse.ArgumentParser(prog="jaxhair", description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    def scene_args(p, need_point=False):
+        p.add_argument("--state", choices=("P1", "P2"), default="P1")
+        p.add_argument("--D", type=float, default=2.0, help="hair spacing D/L (default 2)")
+        p.add_argument("--omega", type=float, default=0.0, help="root tilt [deg]")
+        p.add_argument("--3d", dest="three_d", action="store_true", help="3D array mapping")
+        p.add_argument("--a-over-dy", dest="a_over_dy", type=float, default=0.25)
+        if need_point:
+            p.add_argument("--theta", type=float, required=True, help="Young angle [deg]")
+            p.add_argument("--w", type=float, required=True, help="w = sqrt(gamma/K) L")
+
+    p = sub.add_parser("reproduce", help="write the paper's figures and their data")
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser("boundaries", help="phase boundaries solved from their equations")
+    scene_args(p)
+    p.add_argument("--w-max", dest="w_max", type=float, default=3.0)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_boundaries)
+
+    p = sub.add_parser("point", help="equilibria at one parameter point")
+    scene_args(p, need_point=True)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_point)
+    return ap
+
+
+def main(argv=None):
+    args = _parser().parse_args(argv)
+    try:
+        _check_common(args)
+        if getattr(args, "w_max", None) is not None:
+            _require("--w-max", args.w_max, 0.0, math.inf, "(0, inf)")
+    except _InputError as err:
+        print(f"jaxhair: error: {err}", file=sys.stderr)
+        return 2
+    _setup_jax()
+    args.func(args)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,104 @@
+"""``jaxhair reproduce``: the paper's figures 3, 4, 6 and 8 on the default scene (D/L = 2)."""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from jaxhair import figures  # noqa: E402
+
+DEG = math.pi / 180.0
+D = 2.0
+A_OVER_DY = 0.25  # Fig. 8: Dy = 4a (a = L/32)
+
+# Representative points for the profile insets: (state, theta_deg, w, omega_deg, inset bounds).
+_INSETS_4A = [
+    ("P1", 110.0, 2.5, 0.0, (0.70, 0.05, 0.28, 0.22)),
+    ("P1", 75.0, 2.0, 0.0, (0.03, 0.70, 0.28, 0.22)),
+]
+_INSETS_4B = [("P2", 120.0, 2.5, 0.0, (0.70, 0.05, 0.28, 0.22))]
+_INSETS_6 = [
+    ("P1", 100.0, 2.0, 5.0, (0.70, 0.05, 0.28, 0.22)),
+    ("P1", 80.0, 2.5, -5.0, (0.03, 0.70, 0.28, 0.22)),
+]
+
+
+def _log(progress, msg):
+    if progress:
+        print(msg, file=sys.stderr, flush=True)
+
+
+def _phase_figure(name, title, datasets, insets, out_dir, params, w_max):
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    for data, colour, prefix in datasets:
+        figures.plot_phase_boundaries(ax, data, colour=colour, label_prefix=prefix)
+    for state, theta, w, omega, bounds in insets:
+        prof = figures.hair_profile_points(state, theta * DEG, w, D, omega * DEG)
+        if prof is not None:
+            figures.draw_profile_inset(ax, prof, bounds)
+            ax.plot(theta, w, "x", color="green")
+    ax.set_xlim(30, 150)
+    ax.set_ylim(0, w_max)
+    ax.set_title(title)
+    ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    blob = {prefix or "main": d for d, _, prefix in datasets}
+    figures.write_figure(fig, out_dir, name, blob, params)
+    plt.close(fig)
+
+
+def reproduce(out_dir, progress=True):
+    """Write fig3a-c, fig4a-b, fig6, fig8a-b (PNG + .npz + .json) into ``out_dir``."""
+    written = []
+    t0 = time.perf_counter()
+    for tag, theta in (("a", 90.0), ("b", 110.0), ("c", 70.0)):
+        data = figures.free_energy_curves(theta, D=D)
+        fig, ax = plt.subplots(figsize=(5, 3.8))
+        figures.plot_free_energy_curves(ax, data, theta)
+        figures.write_figure(
+            fig, out_dir, f"fig3{tag}", data, {"theta_deg": theta, "D": D, "source": "analytic"}
+        )
+        plt.close(fig)
+        written.append(f"fig3{tag}")
+        _log(progress, f"[{time.perf_counter() - t0:5.0f} s] fig3{tag}")
+
+    specs = [
+        ("fig4a", "Singlet P$_1$, D/L = 2", [(dict(state="P1"), None, "")], _INSETS_4A, 3.0),
+        ("fig4b", "Doublet P$_2$, D/L = 2", [(dict(state="P2"), None, "")], _INSETS_4B, 3.0),
+        (
+            "fig6",
+            r"Inclined hairs $\Omega$ = 5$^\circ$, D/L = 2: P$_{1+}$ (black), P$_{1-}$ (blue)",
+            [
+                (dict(state="P1", omega_deg=5.0), "black", "P1+ "),
+                (dict(state="P1", omega_deg=-5.0), "tab:blue", "P1- "),
+            ],
+            _INSETS_6,
+            3.0,
+        ),
+        (
+            "fig8a",
+            "3D singlet, Dx = 2L, Dy = 4a, a = L/32",
+            [(dict(state="P1", a_over_dy=A_OVER_DY, w_max=6.0), None, "")],
+            [],
+            6.0,
+        ),
+        (
+            "fig8b",
+            "3D doublet, Dx = 2L, Dy = 4a, a = L/32",
+            [(dict(state="P2", a_over_dy=A_OVER_DY, w_max=6.0), None, "")],
+            [],
+            6.0,
+        ),
+    ]
+    for name, title, kws, insets, w_max in specs:
+        datasets = [(figures.phase_boundaries(D=D, **kw), c, pre) for kw, c, pre in kws]
+        params = {"D": D, "scenes": [kw for kw, _, _ in kws], "source": "analytic boundaries"}
+        _phase_figure(name, title, datasets, insets, out_dir, params, w_max)
+        written.append(name)
+        _log(progress, f"[{time.perf_counter() - t0:5.0f} s] {name}")
+    return written
