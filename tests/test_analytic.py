@@ -287,3 +287,15 @@ def test_make_params_validates_with_readable_errors():
         jh.Scene("Q1")
     p = jh.make_params(1.0, [1.0, 2.0], 2.0)
     assert p.w.shape == (2,)
+
+
+def test_buckling_threshold_solves_the_laplace_shape_equation():
+    """At w = w_B the straight F state under Laplace pressure admits the buckled branch: eq.
+    fullySuspendedLaplace with Omega = 0 and psi_tip -> 0 needs cn(w sqrt(2 sin beta) | 0) = 0."""
+    beta = jh.laplace_beta(2.0, jnp.array([5.0, 20.0, 100.0]))
+    assert_close(jnp.sin(beta), 2.0 / (2 * jnp.array([5.0, 20.0, 100.0])), rtol=1e-15)
+    w_b = jh.buckling_w(beta)
+    _, cn, _, _ = jh.ellipj(w_b * jnp.sqrt(2 * jnp.sin(beta)), 0.0)
+    assert_close(cn, 0.0, atol=1e-15)
+    _, cn_below, _, _ = jh.ellipj(0.9 * w_b * jnp.sqrt(2 * jnp.sin(beta)), 0.0)
+    assert np.all(np.asarray(cn_below) > 0.1)
