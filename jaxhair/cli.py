@@ -12,6 +12,7 @@ import json
 import math
 import sys
 import time
+from pathlib import Path
 
 DEG = math.pi / 180.0
 
@@ -105,6 +106,93 @@ def cmd_point(args):
     print(json.dumps(out) if args.json else json.dumps(out, indent=2))
 
 
+def _parse_grid(text):
+    try:
+        n_theta, n_w = (int(x) for x in text.lower().split("x"))
+    except ValueError:
+        msg = f"--grid = {text!r} is malformed; expected NTHETAxNW, e.g. 101x101"
+        raise _InputError(msg) from None
+    for name, n in (("--grid (theta points)", n_theta), ("--grid (w points)", n_w)):
+        if not 2 <= n <= 2001:
+            raise _InputError(f"{name} = {n} is outside the allowed range [2, 2001]")
+    return n_theta, n_w
+
+
+def cmd_phase(args):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from jaxhair import sweep
+    from jaxhair.figures import phase_boundaries, plot_phase_boundaries, write_figure
+    from jaxhair.params import Scene
+
+    n_theta, n_w = args.grid_shape
+    scene = Scene(args.state, tilted=args.omega != 0.0, three_d=args.three_d)
+    theta_deg = np.linspace(args.theta_min, args.theta_max, n_theta)
+    w = np.linspace(args.w_max / n_w, args.w_max, n_w)
+    a = args.a_over_dy if args.three_d else 0.0
+    verdict = sweep.sweep_analytic(
+        scene, theta_deg * DEG, w, args.D, args.omega * DEG, a, progress=not args.quiet
+    )
+    curves = phase_boundaries(
+        args.state, args.D, args.omega, a if args.three_d else None, args.w_max
+    )
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    code = verdict["partial_metastable"] * 1 + verdict["suspended_metastable"] * 2
+    ax.contourf(
+        theta_deg,
+        w,
+        code,
+        levels=[-0.5, 0.5, 1.5, 2.5, 3.5],
+        colors=["#f4f4f4", "#c6dbef", "#fcbba1", "#d9c2e6"],
+        alpha=0.9,
+    )
+    plot_phase_boundaries(ax, curves)
+    ax.set_xlim(theta_deg[0], theta_deg[-1])
+    ax.set_ylim(0, args.w_max)
+    ax.set_title(f"{args.state} metastability (blue: {args.state}, red: F, purple: both)")
+    stem = str(Path(args.out).with_suffix(""))
+    data = {"theta_deg": theta_deg, "w": w, **verdict}
+    params = {k: getattr(args, k) for k in ("state", "D", "omega", "three_d", "a_over_dy")}
+    write_figure(fig, Path(stem).parent, Path(stem).name, data, params)
+    if not args.quiet:
+        print(f"wrote {stem}.png, {stem}.npz, {stem}.json")
+
+
+def cmd_shape(args):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from jaxhair.figures import draw_profile_inset, hair_profile_points, write_figure
+
+    prof = hair_profile_points(args.state, args.theta * DEG, args.w, args.D, args.omega * DEG)
+    if prof is None:
+        print(
+            f"jaxhair: no stable, pinned {args.state} equilibrium at theta = {args.theta} deg, "
+            f"w = {args.w}, D = {args.D}; nothing written",
+            file=sys.stderr,
+        )
+        return 1
+    fig, ax = plt.subplots(figsize=(6, 3))
+    ax.axis("off")
+    draw_profile_inset(ax, prof, (0, 0, 1, 1))
+    stem = Path(str(Path(args.out).with_suffix("")))
+    data = {
+        "s0": prof["s0"],
+        "hairs_x": [h[0] for h in prof["hairs"]],
+        "hairs_z": [h[1] for h in prof["hairs"]],
+    }
+    write_figure(
+        fig, stem.parent, stem.name, data, {"theta_deg": args.theta, "w": args.w, "D": args.D}
+    )
+    return 0
+
+
 def cmd_reproduce(args):
     from jaxhair.reproduce import reproduce
 
@@ -114,9 +202,16 @@ def cmd_reproduce(args):
         print(f"wrote {len(written)} files to {args.out} in {time.perf_counter() - t0:.0f} s")
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (status 2), as the command's contract promises."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
 def _parser():
-    ap = argparse.ArgumentParser(prog="jaxhair", description=__doc__.splitlines()[0])
-    sub = ap.add_subparsers(dest="command", required=True)
+    ap = _Parser(prog="jaxhair", description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     def scene_args(p, need_point=False):
         p.add_argument("--state", choices=("P1", "P2"), default="P1")
@@ -132,6 +227,21 @@ def _parser():
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser("phase", help="metastability map on a (theta, w) grid with boundaries")
+    scene_args(p)
+    p.add_argument("--grid", default="101x101", help="NTHETAxNW (default 101x101)")
+    p.add_argument("--theta-min", dest="theta_min", type=float, default=30.0)
+    p.add_argument("--theta-max", dest="theta_max", type=float, default=150.0)
+    p.add_argument("--w-max", dest="w_max", type=float, default=3.0)
+    p.add_argument("--out", required=True, help="output PNG (data beside it)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_phase)
+
+    p = sub.add_parser("shape", help="draw hairs and interface at one point")
+    scene_args(p, need_point=True)
+    p.add_argument("--out", required=True, help="output PNG (data beside it)")
+    p.set_defaults(func=cmd_shape)
 
     p = sub.add_parser("boundaries", help="phase boundaries solved from their equations")
     scene_args(p)
@@ -152,12 +262,16 @@ def main(argv=None):
         _check_common(args)
         if getattr(args, "w_max", None) is not None:
             _require("--w-max", args.w_max, 0.0, math.inf, "(0, inf)")
+        if getattr(args, "grid", None) is not None:
+            args.grid_shape = _parse_grid(args.grid)
+        if getattr(args, "theta_min", None) is not None:
+            _require("--theta-min", args.theta_min, 0.0, 180.0, "(0, 180) deg")
+            _require("--theta-max", args.theta_max, args.theta_min, 180.0, "(theta-min, 180) deg")
     except _InputError as err:
         print(f"jaxhair: error: {err}", file=sys.stderr)
         return 2
     _setup_jax()
-    args.func(args)
-    return 0
+    return args.func(args) or 0
 
 
 if __name__ == "__main__":
