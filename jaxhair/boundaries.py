@@ -65,7 +65,28 @@ def _dteq_ds0(scene, p, s0):
     return jax.jvp(lambda x: theta_eq(scene, p, x), (s0,), (jnp.ones_like(s0),))[1]
 
 
+def _shape_scene(scene: Scene) -> Scene:
+    """The 2D scene whose shape equations a (possibly 3D) scene solves: the 3D mapping only
+    changes which Young angle a shape angle corresponds to, so curves that apply it after the
+    solve share one compiled program between 2D and 3D."""
+    return Scene(scene.state, tilted=scene.tilted)
+
+
 @partial(jax.jit, static_argnums=0, static_argnames=("n_scan",))
+def _fold_core(scene: Scene, w, D, omega, n_scan):
+    grid = jnp.linspace(0.0, 1.0, n_scan + 1, dtype=w.dtype)[1:]
+
+    def one(w_):
+        p = _params(scene, w_, D, omega)
+        root = solve_root(lambda x: _dteq_ds0(scene, p, x), grid, n_rounds=12, from_end=True)
+        t_int = theta_eq(scene, p, root.x)
+        t_end = theta_eq(scene, p, jnp.ones_like(w_))
+        interior = root.found & (t_int > t_end)
+        return jnp.where(interior, t_int, t_end), jnp.where(interior, root.x, 1.0)
+
+    return jax.vmap(one)(w)
+
+
 def fold_curve(scene: Scene, w, D, omega=0.0, a_over_dy=0.0, *, n_scan: int = 48) -> Curve:
     """P -> F boundary: ``theta = max_{s0 in (0, 1]} theta_eq(s0)`` at each ``w`` (1D array).
 
@@ -73,46 +94,33 @@ def fold_curve(scene: Scene, w, D, omega=0.0, a_over_dy=0.0, *, n_scan: int = 48
     s0, refined by root solving; if theta_eq(1) is larger (w < w0), the maximum is the F end.
     """
     w = jnp.asarray(w, float)
-    grid = jnp.linspace(0.0, 1.0, n_scan + 1, dtype=w.dtype)[1:]
+    t, s0 = _fold_core(_shape_scene(scene), w, D, omega, n_scan=n_scan)
+    theta_y = young_from_shape_angle(scene, t, a_over_dy)
+    return Curve(theta_y, w, s0, jnp.isfinite(theta_y))
 
+
+@partial(jax.jit, static_argnums=0)
+def _collapse_core(scene: Scene, w, D, omega):
     def one(w_):
         p = _params(scene, w_, D, omega)
-
-        def slope(x):
-            return _dteq_ds0(scene, p, x)
-
-        root = solve_root(slope, grid, n_rounds=12, from_end=True)
-        s_star = root.x
-        t_int = theta_eq(scene, p, s_star)
-        t_end = theta_eq(scene, p, jnp.ones_like(w_))
-        interior = root.found & (t_int > t_end)
-        s0 = jnp.where(interior, s_star, 1.0)
-        t = jnp.where(interior, t_int, t_end)
-        theta_y = young_from_shape_angle(scene, t, a_over_dy)
-        return Curve(theta_y, w_, s0, jnp.isfinite(theta_y))
+        s0 = jnp.zeros_like(w_)
+        sh = shape_fixed_s0(scene, p, s0)
+        t = jnp.pi - sh.alpha + sh.psi0
+        return t, sh.alpha - sh.psi_tip, sh.ok & (_dteq_ds0(scene, p, s0) > 0)
 
     return jax.vmap(one)(w)
 
 
-@partial(jax.jit, static_argnums=0)
 def collapse_curve(scene: Scene, w, D, omega=0.0, a_over_dy=0.0) -> Curve:
     """P1 -> C (or P2 -> U) through s0 -> 0: ``theta = theta_eq(0+; w)`` at each ``w``; valid
     where the s0 -> 0 equilibrium is stable (d theta_eq/d s0 > 0) and, for P1, pinned."""
     w = jnp.asarray(w, float)
-
-    def one(w_):
-        p = _params(scene, w_, D, omega)
-        s0 = jnp.zeros_like(w_)
-        t = theta_eq(scene, p, s0)
-        sh = shape_fixed_s0(scene, p, s0)
-        theta_y = young_from_shape_angle(scene, t, a_over_dy)
-        pin = _pin_angle(scene, theta_y, a_over_dy)
-        valid = jnp.isfinite(theta_y) & (_dteq_ds0(scene, p, s0) > 0)
-        if scene.state == "P1":
-            valid = valid & (sh.alpha - sh.psi_tip < pin)
-        return Curve(theta_y, w_, s0, valid)
-
-    return jax.vmap(one)(w)
+    t, beta, stable = _collapse_core(_shape_scene(scene), w, D, omega)
+    theta_y = young_from_shape_angle(scene, t, a_over_dy)
+    valid = jnp.isfinite(theta_y) & stable
+    if scene.state == "P1":
+        valid = valid & (beta < _pin_angle(scene, theta_y, a_over_dy))
+    return Curve(theta_y, w, jnp.zeros_like(w), valid)
 
 
 def _pin_angle(scene, theta_y, a_over_dy):
@@ -148,43 +156,40 @@ def depinning_curve(
     return jax.vmap(one)(s0)
 
 
-@partial(jax.jit, static_argnums=0)
 def unzip_collapse_curve(scene: Scene, w, a_over_dy=0.0) -> Curve:
     """U -> C: the bridging interface of the unzipped doublet depins from the tips,
     ``theta_pin = pi/2 - psi_tip`` of the doublet shape at s0 = 0 (independent of D)."""
     if scene.state != "P2":
         raise ValueError("unzip_collapse_curve needs a doublet scene (state='P2')")
     w = jnp.asarray(w, float)
-
-    def one(w_):
-        p = _params(scene, w_, 3.0, 0.0)  # D drops out of the doublet while hairs do not touch
-        s0 = jnp.zeros_like(w_)
-        sh = shape_fixed_s0(scene, p, s0)
-        theta_y = young_from_pin_angle(scene, 0.5 * jnp.pi - sh.psi_tip, a_over_dy)
-        return Curve(theta_y, w_, s0, sh.ok & jnp.isfinite(theta_y))
-
-    return jax.vmap(one)(w)
+    # D drops out of the doublet while hairs do not touch; any D > 0 gives the same shape.
+    sh = shape_fixed_s0(_shape_scene(scene), _params(scene, w, 3.0, 0.0), jnp.zeros_like(w))
+    theta_y = young_from_pin_angle(scene, 0.5 * jnp.pi - sh.psi_tip, a_over_dy)
+    return Curve(theta_y, w, jnp.zeros_like(w), sh.ok & jnp.isfinite(theta_y))
 
 
 @partial(jax.jit, static_argnums=0)
-def critical_point(scene: Scene, D, omega=0.0, a_over_dy=0.0, *, w_min=0.01, w_max=20.0):
-    """Where the P -> F fold leaves the F end: the w with d theta_eq/d s0 (s0 = 1) = 0, and the
-    Young angle there (theta_eq(1) = pi/2 + Omega). Returns ``(theta_y, w, valid)``; not valid
-    where the straight hair is depinned there (3D: no critical point, paper Sec. 3D)."""
+def _critical_core(scene: Scene, D, omega, w_min, w_max):
     dtype = jnp.result_type(D, float)
     one = jnp.ones((), dtype)
 
     def slope(w_):
         return _dteq_ds0(scene, _params(scene, w_, D, omega), one)
 
-    grid = jnp.geomspace(w_min, w_max, 32, dtype=dtype)
-    root = solve_root(slope, grid, n_rounds=12)
-    t = theta_eq(scene, _params(scene, root.x, D, omega), one)
+    root = solve_root(slope, jnp.geomspace(w_min, w_max, 32, dtype=dtype), n_rounds=12)
+    return theta_eq(scene, _params(scene, root.x, D, omega), one), root.x, root.found
+
+
+def critical_point(scene: Scene, D, omega=0.0, a_over_dy=0.0, *, w_min=0.01, w_max=20.0):
+    """Where the P -> F fold leaves the F end: the w with d theta_eq/d s0 (s0 = 1) = 0, and the
+    Young angle there (theta_eq(1) = pi/2 + Omega). Returns ``(theta_y, w, valid)``; not valid
+    where the straight hair is depinned there (3D: no critical point, paper Sec. 3D)."""
+    t, w_c, found = _critical_core(_shape_scene(scene), D, omega, w_min, w_max)
     theta_y = young_from_shape_angle(scene, t, a_over_dy)
     # The straight hair (alpha - psi_tip = pi/2 - Omega) must also be pinned there; in 2D it is
     # marginally so (the depinning curve ends here), in 3D the anti-Cassie test can fail.
     pinned = 0.5 * jnp.pi - _omega(scene, omega) <= _pin_angle(scene, theta_y, a_over_dy) + 1e-9
-    return theta_y, root.x, root.found & jnp.isfinite(theta_y) & pinned
+    return theta_y, w_c, found & jnp.isfinite(theta_y) & pinned
 
 
 def suspended_limit(scene: Scene, omega=0.0, a_over_dy=0.0):

@@ -72,7 +72,9 @@ def phase_boundaries(state="P1", D=2.0, omega_deg=0.0, a_over_dy=None, w_max=3.0
     """
     three_d = a_over_dy is not None
     a = 0.0 if a_over_dy is None else float(a_over_dy)
-    scene = Scene(state, tilted=omega_deg != 0.0, three_d=three_d)
+    # P1 always uses the tilted scene (omega may be 0): vertical and inclined figures then share
+    # one compiled program.
+    scene = Scene(state, tilted=state == "P1", three_d=three_d)
     omega = omega_deg * DEG
     out = {"curves": {}, "critical_point": None, "cusp": None}
     theta_c, w_c, ok = boundaries.critical_point(scene, D, omega, a)
@@ -174,7 +176,7 @@ def hair_profile_points(state, theta, w, D, omega=0.0, s0=None, n=120):
     """Hair and interface polylines of a periodic state, for drawing: returns ``{"hairs": [(x,
     z), ...], "interface": [(x, z), ...]}`` for three hairs. ``s0=None`` takes the stable,
     pinned equilibrium at (theta, w) if there is one (else returns None)."""
-    scene = Scene(state, tilted=omega != 0.0)
+    scene = Scene(state, tilted=state == "P1")
     p = HairParams(theta=jnp.asarray(theta), w=jnp.asarray(w), D=jnp.asarray(D), omega=omega)
     if s0 is None:
         eq = analytic.equilibria(scene, p)
