@@ -9,11 +9,13 @@ call ``jax.config.update("jax_enable_x64", True)`` for double precision.
 from jaxhair import analytic, boundaries, closed_forms, elliptic
 from jaxhair.analytic import (
     Equilibria,
+    Geometry,
     Shape,
     collapsed_energy,
     equilibria,
     free_energy,
     hair_curve,
+    hair_geometry,
     psi_profile,
     shape_failure_reason,
     shape_fixed_s0,
@@ -51,6 +53,7 @@ __version__ = "0.1.0"
 __all__ = [
     "Curve",
     "Equilibria",
+    "Geometry",
     "HairParams",
     "Scene",
     "Shape",
@@ -78,6 +81,7 @@ __all__ = [
     "fold_curve",
     "free_energy",
     "hair_curve",
+    "hair_geometry",
     "laplace_beta",
     "make_params",
     "psi_profile",

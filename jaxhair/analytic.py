@@ -195,6 +195,51 @@ def free_energy(scene: Scene, params: HairParams, s0):
     return _map(one, s0, w, D, theta_shape, omega)
 
 
+class Geometry(NamedTuple):
+    """Positions on the exact fixed-s0 hair (root at the origin, lengths in L).
+
+    Attributes:
+        x_s0, z_s0: the contact point r(s0).
+        x_tip, z_tip: the tip r(1).
+    """
+
+    x_s0: jax.Array
+    z_s0: jax.Array
+    x_tip: jax.Array
+    z_tip: jax.Array
+
+
+def _geometry(sol: _Solution, s0, w, omega):
+    """Closed-form positions. Lower segment (linear psi): x = s0 (cos Omega - cos psi0)/dpsi,
+    z = s0 (sin psi0 - sin Omega)/dpsi. Upper segment, from the first integral: int cos(alpha -
+    psi) ds = (1 - s0) - (2/w)[E(k) - E(chi0|k)] and int sin(alpha - psi) ds = 2 k k' sd(u) / w
+    (paper eq. selfConsistencyAngleNoInt), rotated by alpha."""
+    sh = sol.shape
+    dpsi = sh.psi0 - omega
+    small = jnp.abs(dpsi) < 1e-8
+    safe = jnp.where(small, 1.0, dpsi)
+    mid = omega + 0.5 * dpsi  # sinc-type limits for a nearly straight lower segment
+    x_s0 = jnp.where(small, s0 * jnp.sin(mid), s0 * (jnp.cos(omega) - jnp.cos(sh.psi0)) / safe)
+    z_s0 = jnp.where(small, s0 * jnp.cos(mid), s0 * (jnp.sin(sh.psi0) - jnp.sin(omega)) / safe)
+    kp = jnp.sqrt(1.0 - sol.m)
+    chi0 = jnp.arctan2(sol.cn, kp * sol.sn)
+    c_int = (1.0 - s0) - (2.0 / w) * (ellipe(sol.m) - ellipeinc(chi0, sol.m))
+    s_int = 2.0 * sh.k * kp * sol.sn / (sol.dn * w)
+    ca, sa = jnp.cos(sh.alpha), jnp.sin(sh.alpha)
+    return Geometry(x_s0, z_s0, x_s0 + sa * c_int - ca * s_int, z_s0 + ca * c_int + sa * s_int)
+
+
+@partial(jax.jit, static_argnums=0)
+def hair_geometry(scene: Scene, params: HairParams, s0) -> Geometry:
+    """Exact positions of the contact point and the tip of the fixed-s0 hair (closed form)."""
+    s0, w, D, _, _, omega = _broadcast_inputs(scene, params, s0)
+
+    def one(s0_, w_, D_, om_):
+        return _geometry(_solve_shape(scene.state, s0_, w_, D_, om_), s0_, w_, om_)
+
+    return _map(one, s0, w, D, omega)
+
+
 def psi_profile(scene: Scene, params: HairParams, s0, s):
     """Exact tangent angle psi(s) [rad] of the fixed-s0 shape at arc lengths ``s`` (last axis
     of ``s`` is the profile; the other inputs must be scalars or broadcast with ``s[..., 0]``).
@@ -278,6 +323,8 @@ class Equilibria(NamedTuple):
             anti-Cassie angle in 3D).
         valid: whether this slot holds an equilibrium.
         suspended_metastable: the F end (s0 = 1) is a one-sided minimum, theta > theta_eq(1).
+        touching: the hairs overlap, outside the model (P2: the facing tips meet, 2 x_tip >= D;
+            P1: the tip reaches the next hair, x_tip >= D). Such slots are not ``valid``.
     """
 
     s0: jax.Array
@@ -290,6 +337,7 @@ class Equilibria(NamedTuple):
     pinned: jax.Array
     valid: jax.Array
     suspended_metastable: jax.Array
+    touching: jax.Array
 
 
 @partial(jax.jit, static_argnums=0, static_argnames=("n_scan", "max_roots"))
@@ -325,15 +373,18 @@ def equilibria(scene: Scene, params: HairParams, *, n_scan: int = 64, max_roots:
             sol = _solve_shape(state, x, w_, D_, om)
             sh = sol.shape
             t = jnp.pi - sh.alpha + sh.psi0
-            return t, (_energy(sol, x, w_, D_, th), sh)
+            return t, (_energy(sol, x, w_, D_, th), sh, _geometry(sol, x, w_, om).x_tip)
 
         def with_slope(x):
             (_, aux), (slope, _) = jax.jvp(observables, (x,), (jnp.ones_like(x),))
             return aux, slope
 
-        (energy, sh), dteq = jax.vmap(with_slope)(s0)
+        (energy, sh, x_tip), dteq = jax.vmap(with_slope)(s0)
+        touching = (2.0 * x_tip >= D_) if state == "P2" else (x_tip >= D_)
         # s0 = 1 is the F state and s0 = 0 the C/U limit, reported separately, not as P states.
         valid = change[order] & sh.ok & (s0 > 1e-9) & (s0 < 1.0 - 1e-9)
+        touching = valid & touching
+        valid = valid & ~touching
         nan = jnp.nan
         return Equilibria(
             s0=jnp.where(valid, s0, nan),
@@ -347,6 +398,7 @@ def equilibria(scene: Scene, params: HairParams, *, n_scan: int = 64, max_roots:
             valid=valid,
             # theta_eq(1) = pi/2 + Omega exactly (straight hair, alpha = pi/2).
             suspended_metastable=th > 0.5 * jnp.pi + om,
+            touching=touching,
         )
 
     return _map(one, theta_shape, theta_pin, w, D, omega)

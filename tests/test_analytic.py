@@ -299,3 +299,38 @@ def test_buckling_threshold_solves_the_laplace_shape_equation():
     assert_close(cn, 0.0, atol=1e-15)
     _, cn_below, _, _ = jh.ellipj(0.9 * w_b * jnp.sqrt(2 * jnp.sin(beta)), 0.0)
     assert np.all(np.asarray(cn_below) > 0.1)
+
+
+@pytest.mark.parametrize("state,omega", [("P1", 0.0), ("P1", -5 * DEG), ("P2", 0.0)])
+def test_closed_form_geometry_matches_integrated_profile(state, omega):
+    """The closed-form contact and tip positions equal the trapezoid integral of the exact
+    psi(s) (O(h^2) with 4001 nodes: ~1e-8), and for P1 the interface direction alpha is the
+    direction of Lambda = D e_x - (r(1) - r(s0)): the shape closes geometrically."""
+    scene = _scene(state, omega)
+    p = jh.HairParams(theta=1.8, w=jnp.array([0.6, 1.4, 2.6]), D=2.0, omega=omega)
+    s0 = jnp.array([0.7, 0.4, 0.15])
+    geo = an.hair_geometry(scene, p, s0)
+    s = jnp.linspace(0.0, 1.0, 4001)
+    psi = jh.psi_profile(scene, p, s0, jnp.broadcast_to(s, (3, s.size)))
+    x, z = jh.hair_curve(psi, jnp.broadcast_to(s, (3, s.size)))
+    idx = np.rint(np.asarray(s0) * 4000).astype(int)
+    assert_close(geo.x_tip, x[:, -1], atol=2e-7, what="x_tip")
+    assert_close(geo.z_tip, z[:, -1], atol=2e-7, what="z_tip")
+    assert_close(geo.x_s0, np.asarray(x)[np.arange(3), idx], atol=2e-7, what="x(s0)")
+    assert_close(geo.z_s0, np.asarray(z)[np.arange(3), idx], atol=2e-7, what="z(s0)")
+    if state == "P1":
+        lam_x = 2.0 - (geo.x_tip - geo.x_s0)
+        lam_z = -(geo.z_tip - geo.z_s0)
+        alpha = jh.shape_fixed_s0(scene, p, s0).alpha
+        assert_close(jnp.arctan2(lam_x, lam_z), alpha, atol=1e-12, what="alpha = dir(Lambda)")
+
+
+def test_touching_doublet_is_flagged():
+    """A doublet at small spacing whose facing tips would overlap is reported as touching and
+    not as an equilibrium; at larger spacing the same state is valid (P2 does not depend on D)."""
+    scene = jh.Scene("P2")
+    base = dict(theta=110 * DEG, w=2.5)
+    wide = jh.equilibria(scene, jh.HairParams(D=3.0, **base))
+    narrow = jh.equilibria(scene, jh.HairParams(D=0.3, **base))
+    assert np.asarray(wide.valid).sum() >= 1 and not np.asarray(wide.touching).any()
+    assert np.asarray(narrow.touching).any() and not np.asarray(narrow.valid).any()
