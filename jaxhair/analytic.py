@@ -38,11 +38,15 @@ SHAPE_OK = 0
 SHAPE_NO_ROOT = 1  # no root on the physical branch (e.g. hairs would overlap, D too small)
 SHAPE_SATURATED = 2  # u >= K(1 - 4 eps): the elliptic parameter m is not representable (w huge)
 SHAPE_NOT_FINITE = 4
+# Not a failure: the root is usable, but the shape equations hold only to ``Shape.residual``
+# (m within ~1e-12 of 1, where float64 resolves 1 - m only to a few parts in 1e4).
+SHAPE_IMPRECISE = 8
 
 _SHAPE_REASONS = {
     SHAPE_NO_ROOT: "no physical root of the shape equations (hairs overlap or D too small)",
     SHAPE_SATURATED: "elliptic parameter m within rounding of 1 (w (1 - s0) too large)",
     SHAPE_NOT_FINITE: "non-finite value in the shape solution",
+    SHAPE_IMPRECISE: "imprecise: shape equations hold only to Shape.residual (m next to 1)",
 }
 
 # y = log(1 - m) is scanned on this many points, then refined by multisection rounds.
@@ -66,8 +70,9 @@ class Shape(NamedTuple):
         alpha: direction of the interface force on the tip, from +z.
         psi0: tangent angle at the contact point s0.
         psi_tip: tangent angle at the tip, psi(L).
-        ok: whether a physical solution was found.
-        reason: 0 if ok, else bit flags (see :func:`shape_failure_reason`).
+        ok: whether a physical solution was found (it may still carry SHAPE_IMPRECISE).
+        reason: 0 if clean, else bit flags (see :func:`shape_failure_reason`).
+        residual: the residual of the shape equations at the root [rad].
     """
 
     k: jax.Array
@@ -76,6 +81,7 @@ class Shape(NamedTuple):
     psi_tip: jax.Array
     ok: jax.Array
     reason: jax.Array
+    residual: jax.Array
 
 
 class _Solution(NamedTuple):
@@ -99,13 +105,17 @@ def _angles(state, y, s0, w, D, omega):
     alpha = psi0 + 2.0 * jnp.arccos(jnp.clip(k * cd, -1.0, 1.0))
     psi_tip = alpha - 2.0 * jnp.arccos(k)
     if state == "P1":
-        target = jnp.arccos(jnp.clip(-curv / (w * D), -1.0, 1.0))
+        pull = -curv / (w * D)  # cos(alpha) required by the interface direction
+        target = jnp.arccos(jnp.clip(pull, -1.0, 1.0))
+        # alpha = pi would point the interface straight down: past it, no P1 geometry exists.
+        in_range = pull > -1.0
     else:
         target = 0.5 * jnp.pi
+        in_range = jnp.ones_like(cd, dtype=bool)
     # Past the elastica's inflection (cd <= 0, u >= K(m)) the contact angle would leave
     # (0, pi): that side is unphysical and counts as positive, where the physical residual ends.
     residual = jnp.where(cd > 0, alpha - target, 1.0)
-    return residual, (m, sn, cn, dn, alpha, psi0, psi_tip)
+    return residual, (m, sn, cn, dn, alpha, psi0, psi_tip, in_range)
 
 
 def _k_max_u(dtype):
@@ -118,17 +128,23 @@ def _solve_shape(state, s0, w, D, omega) -> _Solution:
     y_min = math.log(4.0 * float(jnp.finfo(dtype).eps))
     grid = jnp.linspace(y_min, 0.0, _N_GRID, dtype=dtype)  # the root nearest m = 1 is physical
     root = solve_root(lambda y: _angles(state, y, s0, w, D, omega)[0], grid, n_rounds=_N_ROUNDS)
-    _, (m, sn, cn, dn, alpha, psi0, psi_tip) = _angles(state, root.x, s0, w, D, omega)
+    _, (m, sn, cn, dn, alpha, psi0, psi_tip, in_range) = _angles(state, root.x, s0, w, D, omega)
     saturated = w * (1.0 - s0) >= _k_max_u(dtype)
-    # A converged root has a residual at rounding level; a jump onto the unphysical side does not.
-    found = root.found & (root.residual < 1e-6) & ~saturated
+    # A converged root has a small residual (rounding, or the resolution of m next to 1); a jump
+    # onto the unphysical side leaves one of O(0.1 - 1).
+    found = root.found & (root.residual < 1e-3) & in_range & ~saturated
+    # Within a few units of the limit 1 - m is resolved to only percent level; a missed root
+    # there is the saturation, not an absent solution.
+    saturated = saturated | (~found & (w * (1.0 - s0) > _k_max_u(dtype) - 3.0))
     finite = jnp.isfinite(alpha) & jnp.isfinite(psi0) & jnp.isfinite(psi_tip)
     reason = (
         jnp.where(found | saturated, 0, SHAPE_NO_ROOT)
         | jnp.where(saturated, SHAPE_SATURATED, 0)
         | jnp.where(finite, 0, SHAPE_NOT_FINITE)
     )
-    shape = Shape(jnp.sqrt(m), alpha, psi0, psi_tip, reason == 0, reason)
+    ok = reason == 0
+    reason = reason | jnp.where(ok & (root.residual > 1e-8), SHAPE_IMPRECISE, 0)
+    shape = Shape(jnp.sqrt(m), alpha, psi0, psi_tip, ok, reason, root.residual)
     return _Solution(shape, m, sn, cn, dn)
 
 
