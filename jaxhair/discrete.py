@@ -1,0 +1,353 @@
+"""Discrete inextensible hair on a moving mesh: variables, energy and observables.
+
+The continuum free energy per hair (paper eq. freeEnergyZeroP; eq. freeEnergyZeroP3Db in 3D
+with theta -> theta_Cassie), in units of gamma*L (2D, per unit depth) or gamma*Dy*L (3D), relative
+to the fully suspended state F, with lambda = L/w and the root clamped at psi(0) = Omega:
+
+    E = 1/(2 w^2) int_0^1 psi'(s)^2 ds - (1 - s0) cos(theta_shape) + |Lambda| - D,
+    P1:  Lambda = D e_x - (r(1) - r(s0)),        P2:  |Lambda| = D - (x(1) - x(s0)),
+
+with r'(s) = (sin psi, cos psi).
+
+Discretisation (:class:`Mesh`). The mesh moves with s0 so that s0 is always a node: ``n_lower``
+uniform segments of length h1 = s0/n_lower on [0, s0] and ``n_upper`` segments of length
+h2 = (1 - s0)/n_upper on [s0, 1]. psi is piecewise linear between nodes and the bending energy
+is sum dpsi^2/(2 w^2 h), exact for that psi. The positions r(s) entering Lambda use a rule:
+
+* ``"trapezoid"`` (default): trapezoid rule on the nodal tangents (the discretisation of
+  ``tests/reference_rod.py``). Cheapest gradient (measured 1.6x faster than "midpoint" and
+  2.4-3.4x faster than "exact" at N = 64); O(h^2).
+* ``"midpoint"``: tangent at the mean angle of each segment; O(h^2), about half the energy
+  error of "trapezoid" at equal N in the measured cases, but a slower gradient.
+* ``"exact"``: exact integral of (sin, cos) of the linear angle. Every term is then the exact
+  continuum functional of the piecewise-linear psi: a Ritz (conforming) method whose minimum
+  energy bounds the continuum minimum from above and decreases under nested refinement.
+
+All three converge as O(h^2), so Richardson extrapolation in N applies
+(:mod:`jaxhair.extrapolate`).
+
+Why ``n_lower = 1`` is the default: the lower nodes enter only the bending term (Lambda involves
+r(1) - r(s0) alone), so at any minimum psi is exactly linear on [0, s0] whatever ``n_lower`` is
+(the continuum solution is linear there too). One lower segment is therefore exact, and every
+other segment is spent on the elastica above s0.
+
+Variables ``y`` (a flat vector of length ``1 + n_lower + n_upper``), chosen so that L-BFGS
+iterations do not grow with N and the ends s0 = 0, 1 are regular points:
+
+* ``y[0] = zeta`` with s0 = sin(zeta)^2, 1 - s0 = cos(zeta)^2. s0 stays in [0, 1] without
+  constraints, and sqrt(h1) = sin(zeta)/sqrt(n_lower), sqrt(h2) = cos(zeta)/sqrt(n_upper) are
+  analytic in zeta, so the energy is smooth through the ends. The ends are stationary points
+  that L-BFGS reaches at a finite zeta (a non-degenerate quadratic minimum in zeta whenever
+  dE/ds0 points out of [0, 1]) instead of iterating towards them forever.
+* ``y[1:] = q``, scaled curvatures q_i = (psi_{i+1} - psi_i)/sqrt(h_i) (PHYSICS.md): the bending
+  energy is sum q_i^2/(2 w^2), whose Hessian is I/w^2 for every N and every s0.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Literal, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from jaxhair.params import HairParams, Scene, root_angle, wetting_angles
+
+RULES = ("trapezoid", "midpoint", "exact")
+
+
+@dataclasses.dataclass(frozen=True)
+class Mesh:
+    """Static discretisation: segment counts below/above s0 and the position quadrature rule.
+
+    Attributes:
+        n_lower: segments on [0, s0] (>= 1); 1 is exact at a minimum (module docstring).
+        n_upper: segments on [s0, 1] (>= 1).
+        rule: position quadrature, ``"trapezoid"``, ``"midpoint"`` or ``"exact"`` (module
+            docstring).
+    """
+
+    n_lower: int = 1
+    n_upper: int = 63
+    rule: Literal["trapezoid", "midpoint", "exact"] = "trapezoid"
+
+    def __post_init__(self):
+        if int(self.n_lower) < 1 or int(self.n_upper) < 1:
+            raise ValueError(
+                f"n_lower and n_upper must be >= 1, got {self.n_lower} and {self.n_upper}"
+            )
+        if self.rule not in RULES:
+            raise ValueError(f"rule must be one of {RULES}, got {self.rule!r}")
+
+    @property
+    def n_segments(self) -> int:
+        """Total segments per hair, N."""
+        return self.n_lower + self.n_upper
+
+    @property
+    def n_vars(self) -> int:
+        """Length of the variable vector y: zeta plus one scaled curvature per segment."""
+        return 1 + self.n_lower + self.n_upper
+
+
+def mesh(n_segments: int, *, n_lower: int = 1, rule: str = "trapezoid") -> Mesh:
+    """Mesh with ``n_segments`` segments per hair in total, ``n_lower`` of them below s0."""
+    return Mesh(n_lower=n_lower, n_upper=int(n_segments) - n_lower, rule=rule)
+
+
+class Observables(NamedTuple):
+    """Derived quantities of a discrete configuration (lengths in L, angles in rad).
+
+    Attributes:
+        s0: contact height on the neighbouring hair.
+        psi0: psi(s0).
+        psi_tip: psi(1).
+        alpha: direction of the interface force on the tip from +z (atan2(Lambda_x, Lambda_z)
+            for P1, pi/2 for P2).
+        lam: interface length |Lambda|.
+        x_tip: x(1) - x(0), horizontal tip displacement.
+        pinned: Gibbs pinning test alpha - psi_tip < theta_pin (paper eq. depin; anti-Cassie
+            angle in 3D).
+        touching: P2 only: the facing tips of a doublet overlap (2 x_tip >= D), outside the
+            model's validity. Always False for P1.
+    """
+
+    s0: jax.Array
+    psi0: jax.Array
+    psi_tip: jax.Array
+    alpha: jax.Array
+    lam: jax.Array
+    x_tip: jax.Array
+    pinned: jax.Array
+    touching: jax.Array
+
+
+def _sinc(x):
+    """sin(x)/x as its Maclaurin polynomial through x^18 (Horner in x^2).
+
+    Relative error below 2e-16 for |x| <= pi/2, i.e. for any segment turning by less than pi
+    (x is half a segment's angle increment). A polynomial is exact-to-rounding there, has
+    accurate derivatives of every order (autodiff of sin(x)/x loses ~eps/x^2 near 0) and costs
+    a few multiply-adds instead of a sine and a division. Results with larger increments are
+    flagged by the minimiser (``COARSE_MESH``, any |dpsi| > pi/2).
+    """
+    x2 = x * x
+    acc = jnp.ones_like(x)
+    for k in range(9, 0, -1):  # 1 - x^2/(2*3) (1 - x^2/(4*5) (1 - ...))
+        acc = 1.0 - acc * x2 / ((2 * k) * (2 * k + 1))
+    return acc
+
+
+@jax.custom_jvp
+def sincos(x):
+    """(sin x, cos x), materialised once.
+
+    XLA fuses elementwise producers into their consumers, and in the reverse pass it fused
+    (i.e. recomputed) the sines and cosines into every kernel that needs them, several times
+    per element; the optimisation barrier stores them instead, and the derivative rule reuses
+    them (d sin = cos dx, d cos = -sin dx). This halved the cost of the energy gradient.
+    """
+    return jax.lax.optimization_barrier((jnp.sin(x), jnp.cos(x)))
+
+
+@sincos.defjvp
+def _sincos_jvp(primals, tangents):
+    (x,), (dx,) = primals, tangents
+    s, c = sincos(x)
+    return (s, c), (c * dx, -s * dx)
+
+
+def split(y, mesh: Mesh):
+    """Split ``y`` into ``(zeta, q_lower, q_upper)``."""
+    return y[0], y[1 : 1 + mesh.n_lower], y[1 + mesh.n_lower :]
+
+
+def contact_height(y):
+    """s0 = sin(zeta)^2 in [0, 1]."""
+    return jnp.sin(y[0]) ** 2
+
+
+def _increments(y, mesh: Mesh):
+    """Angle increments psi_{i+1} - psi_i of the lower and upper segments, and h1, h2."""
+    zeta, q_lo, q_up = split(y, mesh)
+    sz, cz = sincos(zeta)
+    d_lo = q_lo * (sz / math.sqrt(mesh.n_lower))  # q sqrt(h1), analytic in zeta
+    d_up = q_up * (cz / math.sqrt(mesh.n_upper))
+    return d_lo, d_up, sz * sz / mesh.n_lower, cz * cz / mesh.n_upper
+
+
+def node_angles(y, scene: Scene, params: HairParams, mesh: Mesh):
+    """psi at the N + 1 nodes (root first) [rad]; psi(0) = Omega (no Omega term if untilted)."""
+    d_lo, d_up, _, _ = _increments(y, mesh)
+    psi = jnp.concatenate([jnp.zeros((1,), y.dtype), jnp.cumsum(jnp.concatenate([d_lo, d_up]))])
+    if scene.tilted:
+        psi = psi + root_angle(scene, params)
+    return psi
+
+
+def node_arclengths(y, mesh: Mesh):
+    """Arc length of the N + 1 nodes; node ``n_lower`` is s0 exactly, the last is 1."""
+    s0 = contact_height(y)
+    t_lo = jnp.arange(mesh.n_lower + 1, dtype=y.dtype) / mesh.n_lower
+    t_up = jnp.arange(1, mesh.n_upper + 1, dtype=y.dtype) / mesh.n_upper
+    return jnp.concatenate([s0 * t_lo, s0 + (1.0 - s0) * t_up])
+
+
+def _segment_sums(psi, dpsi, rule, need_z=True):
+    """sum over segments of the integrals of (sin psi, cos psi) per unit segment length."""
+    if rule == "midpoint":
+        s_mid, c_mid = sincos(0.5 * (psi[1:] + psi[:-1]))
+        sx = jnp.sum(s_mid)
+        sz = jnp.sum(c_mid) if need_z else None
+    elif rule == "exact":
+        # int_0^1 sin(a + b t) dt = sin(a + b/2) sinc(b/2): exact for linear psi on a segment.
+        mid = 0.5 * (psi[1:] + psi[:-1])
+        wgt = _sinc(0.5 * dpsi)
+        s_mid, c_mid = sincos(mid)
+        sx = jnp.sum(s_mid * wgt)
+        sz = jnp.sum(c_mid * wgt) if need_z else None
+    else:
+        sin_n, cos_n = sincos(psi)
+        sx = jnp.sum(sin_n) - 0.5 * (sin_n[0] + sin_n[-1])
+        if need_z:
+            sz = jnp.sum(cos_n) - 0.5 * (cos_n[0] + cos_n[-1])
+        else:
+            sz = None
+    return sx, sz
+
+
+def _upper_chord(y, scene, params, mesh, need_z=True):
+    """(dx, dz) = r(1) - r(s0), plus the node angles."""
+    psi = node_angles(y, scene, params, mesh)
+    _, d_up, _, h2 = _increments(y, mesh)
+    up = psi[mesh.n_lower :]
+    sx, sz = _segment_sums(up, d_up, mesh.rule, need_z)
+    return h2 * sx, (h2 * sz if need_z else None), psi
+
+
+def _interface_excess(dx, dz, scene, params):
+    """|Lambda| - D (paper eq. freeEnergyZeroP, definition of Lambda).
+
+    P1 uses |Lambda| - D = (dx^2 - 2 D dx + dz^2)/(|Lambda| + D), free of the cancellation of
+    sqrt(.) - D near the F state, where the energy itself goes to zero. P2: -dx (no D).
+    """
+    if scene.state == "P1":
+        lam = jnp.sqrt((params.D - dx) ** 2 + dz**2)
+        return (dx * dx - 2.0 * params.D * dx + dz * dz) / (lam + params.D)
+    return -dx
+
+
+def _interface_length(dx, dz, scene, params):
+    """|Lambda| [L]."""
+    if scene.state == "P1":
+        return jnp.sqrt((params.D - dx) ** 2 + dz**2)
+    return params.D - dx
+
+
+def energy(y, scene: Scene, params: HairParams, mesh: Mesh):
+    """Discrete free energy per hair (units gamma L; gamma Dy L in 3D), relative to F.
+
+    Paper eq. freeEnergyZeroP (2D) and eq. freeEnergyZeroP3Db (3D, theta -> theta_Cassie via
+    :func:`jaxhair.params.wetting_angles`). ``y`` is the flat variable vector described in the
+    module docstring; ``scene`` and ``mesh`` are static, ``params`` traced (one point: scalar
+    leaves). Only the terms the scene needs are traced: no Omega without tilt, no Cassie map in
+    2D, no z-chord for P2.
+    """
+    theta_shape, _ = wetting_angles(scene, params)
+    q = y[1:]
+    bending = 0.5 * jnp.sum(q * q) / params.w**2
+    wetting = -(sincos(y[0])[1] ** 2) * jnp.cos(theta_shape)  # -(1 - s0) cos(theta)
+    dx, dz, _ = _upper_chord(y, scene, params, mesh, need_z=scene.state == "P1")
+    return bending + wetting + _interface_excess(dx, dz, scene, params)
+
+
+def observables(y, scene: Scene, params: HairParams, mesh: Mesh) -> Observables:
+    """Derived quantities of configuration ``y`` (one point; vmap for batches)."""
+    _, theta_pin = wetting_angles(scene, params)
+    dx, dz, psi = _upper_chord(y, scene, params, mesh, need_z=True)
+    lam = _interface_length(dx, dz, scene, params)
+    if scene.state == "P1":
+        alpha = jnp.arctan2(params.D - dx, -dz)
+    else:
+        alpha = jnp.full_like(dx, 0.5 * math.pi)
+    d_lo, _, h1, _ = _increments(y, mesh)
+    lo_x, _ = _segment_sums(psi[: mesh.n_lower + 1], d_lo, mesh.rule, need_z=False)
+    x_tip = h1 * lo_x + dx
+    psi_tip = psi[-1]
+    touching = (2.0 * x_tip >= params.D) if scene.state == "P2" else jnp.zeros_like(x_tip, bool)
+    return Observables(
+        s0=contact_height(y),
+        psi0=psi[mesh.n_lower],
+        psi_tip=psi_tip,
+        alpha=alpha,
+        lam=lam,
+        x_tip=x_tip,
+        pinned=alpha - psi_tip < theta_pin,
+        touching=touching,
+    )
+
+
+def positions(y, scene: Scene, params: HairParams, mesh: Mesh):
+    """Node positions ``(x, z)`` (each N + 1 long, root at the origin), lengths in L."""
+    psi = node_angles(y, scene, params, mesh)
+    d_lo, d_up, h1, h2 = _increments(y, mesh)
+    dpsi = jnp.concatenate([d_lo, d_up])
+    h = jnp.concatenate([jnp.full((mesh.n_lower,), h1), jnp.full((mesh.n_upper,), h2)])
+    if mesh.rule == "exact":
+        mid = 0.5 * (psi[1:] + psi[:-1])
+        wgt = _sinc(0.5 * dpsi)
+        ex, ez = h * jnp.sin(mid) * wgt, h * jnp.cos(mid) * wgt
+    else:
+        ex = 0.5 * h * (jnp.sin(psi[1:]) + jnp.sin(psi[:-1]))
+        ez = 0.5 * h * (jnp.cos(psi[1:]) + jnp.cos(psi[:-1]))
+    zero = jnp.zeros((1,), y.dtype)
+    return jnp.concatenate([zero, jnp.cumsum(ex)]), jnp.concatenate([zero, jnp.cumsum(ez)])
+
+
+def encode(psi, s0, scene: Scene, params: HairParams, mesh: Mesh):
+    """Variables ``y`` for node angles ``psi`` (N + 1, root first) at contact height ``s0``.
+
+    The root value psi[0] is ignored (it is clamped to Omega). At s0 = 0 (or 1) the lower (upper)
+    segments have zero length and their curvatures are set to 0, the minimising value.
+    """
+    psi = jnp.asarray(psi)
+    s0 = jnp.clip(jnp.asarray(s0, psi.dtype), 0.0, 1.0)
+    zeta = jnp.arcsin(jnp.sqrt(s0))
+    omega = root_angle(scene, params) if scene.tilted else 0.0
+    psi = psi.at[0].set(omega)
+    dpsi = jnp.diff(psi)
+    sq1 = jnp.sin(zeta) / math.sqrt(mesh.n_lower)
+    sq2 = jnp.cos(zeta) / math.sqrt(mesh.n_upper)
+    q_lo = jnp.where(sq1 > 0, dpsi[: mesh.n_lower] / jnp.where(sq1 > 0, sq1, 1.0), 0.0)
+    q_up = jnp.where(sq2 > 0, dpsi[mesh.n_lower :] / jnp.where(sq2 > 0, sq2, 1.0), 0.0)
+    return jnp.concatenate([zeta[None], q_lo, q_up])
+
+
+def initial_guess(scene: Scene, params: HairParams, mesh: Mesh, s0=0.5, psi_fn=None):
+    """Starting variables: contact height ``s0`` and psi(s) = ``psi_fn(s)`` at the nodes.
+
+    ``psi_fn`` maps arc lengths to angles (e.g. ``lambda s: analytic.psi_profile(scene, params,
+    s0, s)`` for an exact warm start); the default is the straight hair psi = Omega.
+    """
+    dtype = jnp.result_type(float)
+    s0 = jnp.asarray(s0, dtype)
+    zeta = jnp.arcsin(jnp.sqrt(jnp.clip(s0, 0.0, 1.0)))
+    if psi_fn is None:
+        return jnp.concatenate([zeta[None], jnp.zeros((mesh.n_segments,), dtype)])
+    s = node_arclengths(zeta[None], mesh)
+    return encode(psi_fn(s), s0, scene, params, mesh)
+
+
+def prolong(y, scene: Scene, params: HairParams, coarse: Mesh, fine: Mesh):
+    """Interpolate a solution on ``coarse`` to a starting point on ``fine`` (same s0).
+
+    psi is piecewise linear on the coarse mesh, so sampling it at the fine nodes reproduces the
+    coarse configuration whenever the fine nodes include the coarse ones.
+    """
+    psi_c = node_angles(y, scene, params, coarse)
+    s_c = node_arclengths(y, coarse)
+    s_f = node_arclengths(y, fine)
+    # At s0 = 0 (1) the lower (upper) nodes coincide, but psi is constant across them there.
+    psi_f = jnp.interp(s_f, s_c, psi_c)
+    return encode(psi_f, contact_height(y), scene, params, fine)
