@@ -47,7 +47,7 @@ class AnalyticVerdict(NamedTuple):
 def _row_profile(scene, w, D, omega, s0):
     """theta_eq, alpha - psi_tip and the theta-free energy F(s0) + (1 - s0) cos theta on s0."""
     p = HairParams(theta=jnp.zeros_like(w), w=w, D=D, omega=omega)
-    sc = Scene(scene.state, tilted=True)
+    sc = Scene(scene.state, tilted=scene.state == "P1")  # P2 needs vertical roots
     sh = analytic.shape_fixed_s0(sc, p, s0)
     teq = jnp.where(sh.ok, jnp.pi - sh.alpha + sh.psi0, jnp.nan)
     f0 = analytic.free_energy(sc, HairParams(jnp.pi / 2, w, D, omega), s0)  # cos(pi/2) = 0
