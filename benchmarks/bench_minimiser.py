@@ -335,6 +335,11 @@ def section_speed(n_points, n_baseline, repeats):
             f"{res[name]['iters_mean']:.1f} max {res[name]['iters_max']}"
         )
     res["speedup_vs_scipy"] = res["scipy"]["per_point_us"] / res["jaxhair"]["per_point_us"]
+    # typical: the baseline's median cost per evaluation (robust to scheduling stalls, which
+    # dominate its mean under load) times its mean number of evaluations
+    typical = float(np.median(per_eval) * np.mean(sc["nfev"]))
+    res["scipy"]["per_point_us_typical"] = typical * 1e6
+    res["speedup_vs_scipy_typical"] = typical * 1e6 / res["jaxhair"]["per_point_us"]
     # stricter: the baseline's best-case evaluation cost against our fastest repeat
     res["speedup_vs_scipy_best_case"] = best_case * 1e6 / res["jaxhair"]["per_point_us_min"]
     res["speedup_vs_scipy_cpu"] = (
@@ -343,6 +348,7 @@ def section_speed(n_points, n_baseline, repeats):
     log(
         f"[speed] speedup per point: {res['speedup_vs_scipy']:.1f} measured (wall); "
         f"{res['speedup_vs_scipy_cpu']:.1f} in process CPU time; "
+        f"{res['speedup_vs_scipy_typical']:.1f} at the baseline's median cost per evaluation; "
         f"{res['speedup_vs_scipy_best_case']:.1f} best case (baseline at its 5th-percentile "
         f"cost of {res['scipy']['per_eval_us_p5']:.0f} us/evaluation, median "
         f"{res['scipy']['per_eval_us_median']:.0f}, against our fastest repeat, "

@@ -7,8 +7,17 @@ the functions below detect this and return a flag and NaN instead of a huge numb
 
 Angles are radians, lengths in the hair length L; 3D scenes use the Cassie angle in the shape and
 the anti-Cassie angle in the pinning test (paper eqs. hairCassie, hairantiCassie) and report Young
-angles theta_Y. Only the singlet P1 is designed; the P2 -> U boundary's U -> C line is covered by
+angles theta_Y. Only the singlet P1 is designed; of the doublet, the U -> C line is covered by
 :func:`boundary_sensitivity`.
+
+How derivatives are formed: roots are located without gradients (the bracketed solvers of
+:mod:`jaxhair.boundaries` and :mod:`jaxhair.roots`, or a batched multisection here), then
+re-attached to the parameters by one IFT step ``x - r(x; p) / r_x`` (value unchanged, derivative
+``-r_p / r_x``) or, at stationary points (folds), by the envelope theorem. Partials of theta_eq
+and of the pinning margin come from forward-mode autodiff through the exact shape. Where an
+s0-derivative only serves as an IFT denominator (inside the design objectives), or a second
+derivative is needed (the fold's own s0), it is a central difference with step 1e-5 of exact
+values or exact first derivatives (~1e-9 relative); this keeps compile times down.
 
 Sensitivities
 -------------

@@ -15,10 +15,10 @@ h2 = (1 - s0)/n_upper on [s0, 1]. psi is piecewise linear between nodes and the 
 is sum dpsi^2/(2 w^2 h), exact for that psi. The positions r(s) entering Lambda use a rule:
 
 * ``"trapezoid"`` (default): trapezoid rule on the nodal tangents (the discretisation of
-  ``tests/reference_rod.py``). Cheapest gradient (measured 1.6x faster than "midpoint" and
-  2.4-3.4x faster than "exact" at N = 64); O(h^2).
-* ``"midpoint"``: tangent at the mean angle of each segment; O(h^2), about half the energy
-  error of "trapezoid" at equal N in the measured cases, but a slower gradient.
+  ``tests/reference_rod.py``). Cheapest gradient (measured at N = 64, batch of 128: 1.17 us
+  per point, "midpoint" 1.29, "exact" 2.63); O(h^2).
+* ``"midpoint"``: tangent at the mean angle of each segment; O(h^2), energy error 1-4x smaller
+  than "trapezoid" at equal N in the four measured P1 cases, for a 10% dearer gradient.
 * ``"exact"``: exact integral of (sin, cos) of the linear angle. Every term is then the exact
   continuum functional of the piecewise-linear psi: a Ritz (conforming) method whose minimum
   energy bounds the continuum minimum from above and decreases under nested refinement.
@@ -141,14 +141,24 @@ def _sinc(x):
 
 @jax.custom_jvp
 def sincos(x):
-    """(sin x, cos x), materialised once.
+    """(sin x, cos x), computed once and stored.
 
-    XLA fuses elementwise producers into their consumers, and in the reverse pass it fused
-    (i.e. recomputed) the sines and cosines into every kernel that needs them, several times
-    per element; the optimisation barrier stores them instead, and the derivative rule reuses
-    them (d sin = cos dx, d cos = -sin dx). This halved the cost of the energy gradient.
+    XLA:CPU fuses elementwise producers into their consumers: without a barrier it recomputed
+    these sines and cosines inside every kernel of the reverse pass that reads them (and the
+    per-point sin/cos of zeta once per element of the (B, n) gradient). An optimisation
+    barrier is stripped by the CPU compiler; a while loop is not, so the values are produced
+    by a loop whose trip count (one) XLA cannot see statically. The derivative rule reuses
+    the stored values.
     """
-    return jax.lax.optimization_barrier((jnp.sin(x), jnp.cos(x)))
+    one = (x == x).any().astype(jnp.int32)  # 1 unless every entry is NaN: opaque to XLA
+    nan = jnp.full_like(x, jnp.nan)  # an all-NaN input (zero trips) still gives NaN
+
+    def body(carry):
+        i, _, _ = carry
+        return i + 1, jnp.sin(x), jnp.cos(x)
+
+    _, s, c = jax.lax.while_loop(lambda c: c[0] < one, body, (jnp.int32(0), nan, nan))
+    return s, c
 
 
 @sincos.defjvp
@@ -257,7 +267,7 @@ def energy(y, scene: Scene, params: HairParams, mesh: Mesh):
     theta_shape, _ = wetting_angles(scene, params)
     q = y[1:]
     bending = 0.5 * jnp.sum(q * q) / params.w**2
-    wetting = -(sincos(y[0])[1] ** 2) * jnp.cos(theta_shape)  # -(1 - s0) cos(theta)
+    wetting = -(jnp.cos(y[0]) ** 2) * jnp.cos(theta_shape)  # -(1 - s0) cos(theta)
     dx, dz, _ = _upper_chord(y, scene, params, mesh, need_z=scene.state == "P1")
     return bending + wetting + _interface_excess(dx, dz, scene, params)
 
@@ -272,7 +282,8 @@ def observables(y, scene: Scene, params: HairParams, mesh: Mesh) -> Observables:
     else:
         alpha = jnp.full_like(dx, 0.5 * math.pi)
     d_lo, _, h1, _ = _increments(y, mesh)
-    lo_x, _ = _segment_sums(psi[: mesh.n_lower + 1], d_lo, mesh.rule, need_z=False)
+    # below s0 psi is linear at a minimum: integrate that arc exactly whatever the rule
+    lo_x, _ = _segment_sums(psi[: mesh.n_lower + 1], d_lo, "exact", need_z=False)
     x_tip = h1 * lo_x + dx
     psi_tip = psi[-1]
     touching = (2.0 * x_tip >= params.D) if scene.state == "P2" else jnp.zeros_like(x_tip, bool)
@@ -288,19 +299,31 @@ def observables(y, scene: Scene, params: HairParams, mesh: Mesh) -> Observables:
     )
 
 
+def _segment_vectors(psi, dpsi, rule):
+    """Per-segment (x, z) displacement per unit segment length under ``rule``."""
+    if rule == "trapezoid":
+        s_n, c_n = sincos(psi)
+        return 0.5 * (s_n[1:] + s_n[:-1]), 0.5 * (c_n[1:] + c_n[:-1])
+    s_m, c_m = sincos(0.5 * (psi[1:] + psi[:-1]))
+    if rule == "midpoint":
+        return s_m, c_m
+    wgt = _sinc(0.5 * dpsi)
+    return s_m * wgt, c_m * wgt
+
+
 def positions(y, scene: Scene, params: HairParams, mesh: Mesh):
-    """Node positions ``(x, z)`` (each N + 1 long, root at the origin), lengths in L."""
+    """Node positions ``(x, z)`` (each N + 1 long, root at the origin), lengths in L.
+
+    Above s0 the segments use the mesh's rule (the geometry the energy sees); below s0, where
+    psi is linear at a minimum, the circular arc is integrated exactly.
+    """
     psi = node_angles(y, scene, params, mesh)
     d_lo, d_up, h1, h2 = _increments(y, mesh)
-    dpsi = jnp.concatenate([d_lo, d_up])
-    h = jnp.concatenate([jnp.full((mesh.n_lower,), h1), jnp.full((mesh.n_upper,), h2)])
-    if mesh.rule == "exact":
-        mid = 0.5 * (psi[1:] + psi[:-1])
-        wgt = _sinc(0.5 * dpsi)
-        ex, ez = h * jnp.sin(mid) * wgt, h * jnp.cos(mid) * wgt
-    else:
-        ex = 0.5 * h * (jnp.sin(psi[1:]) + jnp.sin(psi[:-1]))
-        ez = 0.5 * h * (jnp.cos(psi[1:]) + jnp.cos(psi[:-1]))
+    n1 = mesh.n_lower
+    lx, lz = _segment_vectors(psi[: n1 + 1], d_lo, "exact")
+    ux, uz = _segment_vectors(psi[n1:], d_up, mesh.rule)
+    ex = jnp.concatenate([h1 * lx, h2 * ux])
+    ez = jnp.concatenate([h1 * lz, h2 * uz])
     zero = jnp.zeros((1,), y.dtype)
     return jnp.concatenate([zero, jnp.cumsum(ex)]), jnp.concatenate([zero, jnp.cumsum(ez)])
 

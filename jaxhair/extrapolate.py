@@ -11,9 +11,9 @@ Error estimates (per point, same units as the value):
 
 * extrapolated value (``extrapolate=True``): the change made by the last elimination, i.e.
   |R_L - R_(L-1)| with R_k the extrapolation from the k finest levels (R_1 = the finest
-  value). For L = 2 this is the size of the h^2 correction itself: an estimate of the error of
-  the finest *unextrapolated* value, hence conservative (typically by orders of magnitude) for
-  the extrapolated one; with L = 3 it estimates the O(h^4) remainder.
+  value). This estimates the error of R_(L-1) (for L = 2: of the finest unextrapolated
+  value), so it is conservative for R_L itself, typically by orders of magnitude (measured
+  in ``benchmarks/RESULTS.md``).
 * unextrapolated value (``extrapolate=False``): |R_L - R_1|, the estimated discretisation
   error of the finest solve (NaN for a single level).
 """
@@ -21,6 +21,7 @@ Error estimates (per point, same units as the value):
 from __future__ import annotations
 
 import math
+import time
 from functools import partial
 from typing import NamedTuple
 
@@ -48,7 +49,8 @@ class ExtrapolatedResult(NamedTuple):
         failure: ``minimise.OK``, the first failure of a level, or ``LEVELS_DISAGREE``.
         n_segments: segments per hair of the levels, coarse to fine (host tuple).
         levels: the :class:`MinimiseResult` of every level, coarse to fine.
-        wall_time: solve seconds of all levels together (compilation excluded).
+        wall_time: seconds for the whole call, all levels and interpolations, compilation
+            excluded.
         compile_time: compilation seconds paid by this call.
     """
 
@@ -125,6 +127,7 @@ def solve(
     straight hairs at ``s0``; each finer level starts from the previous solution interpolated
     (:func:`jaxhair.discrete.prolong`). See the module docstring for the error estimates.
     """
+    t0 = time.perf_counter()
     meshes = level_meshes(n_segments, levels, n_lower=n_lower, rule=rule)
     options = minimise.SolverOptions() if options is None else options
     results = []
@@ -163,6 +166,8 @@ def solve(
     failure = jnp.where((failure == minimise.OK) & ~same, minimise.LEVELS_DISAGREE, failure)
     converged = same & (failure == minimise.OK)
     state = jnp.where(converged, fine.state, minimise.STATE_NONE)
+    jax.block_until_ready(out)
+    compile_time = sum(float(r.compile_time) for r in results)
     return ExtrapolatedResult(
         **out,
         state=state,
@@ -170,19 +175,22 @@ def solve(
         failure=failure,
         n_segments=tuple(m.n_segments for m in meshes),
         levels=tuple(results),
-        wall_time=sum(float(r.wall_time) for r in results),
-        compile_time=sum(float(r.compile_time) for r in results),
+        wall_time=time.perf_counter() - t0 - compile_time,
+        compile_time=compile_time,
     )
 
 
 def _transfer(scene, params, coarse, fine, y):
     """Interpolate solutions ``y`` (batch + (n_vars,)) from mesh ``coarse`` to ``fine``."""
-    leaves = [params.theta, params.w, params.D, params.omega, params.a_over_dy]
-    shape = jnp.broadcast_shapes(y.shape[:-1], *(jnp.shape(a) for a in leaves))
+    fields = ("theta", "w", "D", "omega", "a_over_dy")
+    shape = jnp.broadcast_shapes(y.shape[:-1], *(jnp.shape(getattr(params, f)) for f in fields))
     B = math.prod(shape)
     y = jnp.broadcast_to(y, shape + y.shape[-1:]).reshape(B, -1)
-    flat = [jnp.broadcast_to(jnp.asarray(a, y.dtype), shape).reshape(B) for a in leaves]
-    out = _prolong_batch(scene, coarse, fine, y, HairParams(*flat))
+    flat = {
+        f: jnp.broadcast_to(jnp.asarray(getattr(params, f), y.dtype), shape).reshape(B)
+        for f in fields
+    }
+    out = _prolong_batch(scene, coarse, fine, y, HairParams(**flat))
     return out.reshape(shape + (fine.n_vars,))
 
 

@@ -111,7 +111,7 @@ class SolverOptions:
         c1: Armijo constant.
         max_step: largest trial step (Euclidean, in the scaled solver variables).
         f_noise: relative energy rounding tolerated by the approximate-Wolfe acceptance.
-        slots: points iterated at once by the work queue (clipped to the batch size).
+        slots: most points iterated at once by the work queue (also capped at max(32, B/8)).
         chunk: steps between two refills of the work queue.
         end_tol: s0 within this of 0 or 1 is reported as the end state (F, C or U).
         hessian_check: second-order test of the result: ``"ends"`` (default; exact and cheap,
@@ -214,21 +214,24 @@ def _two_loop(g, mem: Memory, gamma):
     as one contiguous window, and a shift-register memory were all measured slower.)
     """
     m = mem.rho.shape[0]
+    wdt = mem.S.dtype  # working precision of the recursion = storage precision of the pairs
+    rho = mem.rho.astype(wdt)
 
     def newest_first(j, carry):
         q, alpha = carry
         i = (mem.head - 1 - j) % m
-        a = mem.rho[i] * _dot(mem.S[i].astype(q.dtype), q)
-        return q - a[:, None] * mem.Y[i].astype(q.dtype), alpha.at[i].set(a)
+        a = rho[i] * _dot(mem.S[i], q)
+        return q - a[:, None] * mem.Y[i], alpha.at[i].set(a)
 
-    q, alpha = jax.lax.fori_loop(0, m, newest_first, (g, jnp.zeros_like(mem.rho)))
+    q, alpha = jax.lax.fori_loop(0, m, newest_first, (g.astype(wdt), jnp.zeros_like(rho)))
 
     def oldest_first(j, r):
         i = (mem.head + j) % m
-        b = mem.rho[i] * _dot(mem.Y[i].astype(r.dtype), r)
-        return r + mem.S[i].astype(r.dtype) * (alpha[i] - b)[:, None]
+        b = rho[i] * _dot(mem.Y[i], r)
+        return r + mem.S[i] * (alpha[i] - b)[:, None]
 
-    return -jax.lax.fori_loop(0, m, oldest_first, gamma[:, None] * q)
+    r = jax.lax.fori_loop(0, m, oldest_first, gamma.astype(wdt)[:, None] * q)
+    return -r.astype(g.dtype)
 
 
 def empty_state(x0, h0, opt: SolverOptions):
@@ -428,7 +431,10 @@ def solve_batch_queue(scene: Scene, mesh: discrete.Mesh, params: HairParams, y0,
     ring-memory slot alignment differs, which does not change the arithmetic).
     """
     B, n = y0.shape
-    W = max(1, min(int(options.slots), B))
+    # at most ``slots``, and no more than B/8 (down to 32) so that the tail -- the last W
+    # points, which wait for their slowest -- stays a small part of the batch (measured:
+    # 512 points, 64 slots 97 us/point, 128 slots 118 us/point)
+    W = max(1, min(int(options.slots), max(32, B // 8), B))
     K = max(1, int(options.chunk))
     dtype = y0.dtype
     w_all = jnp.broadcast_to(jnp.asarray(params.w, dtype), (B,))
@@ -589,7 +595,8 @@ def _finish(scene, mesh, options, params, raw: RawSolution) -> MinimiseResult:
     else:
         checked, stable = _second_order(scene, mesh, params, y, mode)
     code = raw.code
-    coarse = jnp.max(jnp.abs(jnp.diff(psi))) > 0.5 * math.pi
+    # only the segments above s0 are approximated by the rule (below s0 psi is linear: exact)
+    coarse = jnp.max(jnp.abs(jnp.diff(psi[mesh.n_lower :]))) > 0.5 * math.pi
     code = jnp.where((code == OK) & coarse, COARSE_MESH, code)
     code = jnp.where((code == OK) & ob.touching, HAIRS_TOUCH, code)
     code = jnp.where((code == OK) & checked & ~stable, NOT_MINIMUM, code)
@@ -621,8 +628,18 @@ def _finish(scene, mesh, options, params, raw: RawSolution) -> MinimiseResult:
     )
 
 
-def _leaves(params: HairParams):
-    return [params.theta, params.w, params.D, params.omega, params.a_over_dy]
+_FIELDS = ("theta", "w", "D", "omega", "a_over_dy")
+
+
+def _flat_params(params: HairParams, shape, dtype) -> HairParams:
+    """Every leaf broadcast to ``shape`` and flattened to (prod(shape),)."""
+    B = math.prod(shape)
+    return HairParams(
+        **{
+            f: jnp.broadcast_to(jnp.asarray(getattr(params, f), dtype), shape).reshape(B)
+            for f in _FIELDS
+        }
+    )
 
 
 def _default_start(scene, mesh, params, s0):
@@ -692,13 +709,12 @@ def minimise(
     """
     options = SolverOptions() if options is None else options
     dtype = jnp.result_type(float)
-    leaves = _leaves(params)
-    shape = jnp.broadcast_shapes(*(jnp.shape(a) for a in leaves), jnp.shape(s0))
+    shape = jnp.broadcast_shapes(*(jnp.shape(getattr(params, f)) for f in _FIELDS))
+    shape = jnp.broadcast_shapes(shape, jnp.shape(s0))
     if y0 is not None:
         shape = jnp.broadcast_shapes(shape, jnp.shape(y0)[:-1])
     B = math.prod(shape)
-    flat = [jnp.broadcast_to(jnp.asarray(a, dtype), shape).reshape(B) for a in leaves]
-    pf = HairParams(*flat)
+    pf = _flat_params(params, shape, dtype)
     if y0 is None:
         s0f = jnp.broadcast_to(jnp.asarray(s0, dtype), shape).reshape(B)
         y0f = _default_starts(scene, mesh, pf, s0f)

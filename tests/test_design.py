@@ -19,8 +19,8 @@ import jaxhair as jh
 from jaxhair import boundaries as bd
 from jaxhair import design as ds
 
-# Heavy (minutes on 2 cores): run with `pytest -m slow`; kept out of the default CI run.
-pytestmark = pytest.mark.slow
+# The default selection (6 tests) takes about 85 s on 2 cores, nearly all of it compilation;
+# 3D, other boundaries, plain jax.grad through boundaries and the robust design are marked slow.
 
 DEG = math.pi / 180.0
 SC = jh.Scene("P1", tilted=True)
@@ -181,6 +181,7 @@ def _cfg(**kw):
     return {k: jnp.asarray(v, float) for k, v in cfg.items()}  # as robust_suspension builds it
 
 
+@pytest.mark.slow
 def test_robust_objective_gradient_matches_finite_differences():
     """The design objective (soft-min margin + barrier, from the P1 window) and its gradient in
     the unconstrained design variables (log w, log D, atanh(omega/omega_max))."""
@@ -225,13 +226,21 @@ def test_cusp_objective_gradient_matches_finite_differences():
     assert np.all(rel_abs_error(np.asarray(g), np.asarray(fd), floor=1e-2) < 1e-6), (g, fd)
 
 
-def test_short_optax_runs_improve_and_verify():
-    """A few Adam steps improve both design objectives, and the fresh analytic forward solve at
-    the result agrees (equilibria, sweep verdicts across the window ends, hairs clear)."""
+def test_short_optax_run_improves_and_verifies():
+    """A few Adam steps lower the cusp (most hydrophilic design), and the fresh analytic forward
+    solve at the result agrees (equilibria above the cusp, sweep verdicts below it for 15 w, the
+    s0 = 0 depinning point, hairs clear)."""
     mh = ds.most_hydrophilic(tilt=True, n_steps=6, learning_rate=0.05)
     assert mh.path["objective"][-1] < mh.path["objective"][0] - 5 * DEG
     assert mh.theta_cusp < mh.path["theta_cusp"][0]
     assert mh.verified, mh.verification
+    assert mh.verification["no_p1_below_cusp"] and mh.verification["p1_above_cusp"]
+
+
+@pytest.mark.slow
+def test_short_robust_run_improves_and_verifies():
+    """The same for the robust-suspension design (margin to the nearest P1 boundary at
+    theta_Y = 70 deg), with physical units from the elastocapillary length."""
     rs = ds.robust_suspension(70 * DEG, 1e-3, n_steps=5, learning_rate=0.05)
     assert rs.path["objective"][-1] > rs.path["objective"][0] + 2 * DEG
     assert rs.verified, rs.verification
@@ -275,9 +284,14 @@ def test_unzip_and_collapse_derivatives():
     r = ds.boundary_sensitivity(scu, "unzip", w, 2.0)
     fd = _fd(lambda x: np.asarray(bd.unzip_collapse_curve(scu, x).theta), w)
     assert np.all(rel_abs_error(r.dtheta.at, fd) < 1e-6)
-    c = ds.boundary_sensitivity(SC, "collapse", jnp.array([2.0, 2.5]), D0, OM0)
-    fd = _fd(lambda x: np.asarray(ds.boundary_sensitivity(SC, "collapse", w, x, OM0).theta), D0)
-    assert np.all(rel_abs_error(c.dtheta.D, fd) < 1e-6)
+    wc = jnp.array([2.0, 2.5])
+    c = ds.boundary_sensitivity(SC, "collapse", wc, D0, OM0)
+    for ift, f, x in [
+        (c.dtheta.D, lambda x: ds.boundary_sensitivity(SC, "collapse", wc, x, OM0).theta, D0),
+        (c.dtheta.omega, lambda x: ds.boundary_sensitivity(SC, "collapse", wc, D0, x).theta, OM0),
+        (c.dtheta.at, lambda x: ds.boundary_sensitivity(SC, "collapse", x, D0, OM0).theta, wc),
+    ]:
+        assert np.all(rel_abs_error(ift, np.asarray(_fd(f, x))) < 1e-6)
 
 
 @pytest.mark.slow

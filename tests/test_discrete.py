@@ -250,3 +250,22 @@ def test_encode_decode_round_trip(s0, amp, n_lower, n_upper):
         dd.node_angles(y, sc, p, m), 3 * DEG + amp * np.sin(3.0 * s), atol=1e-13
     )
     assert float(dd.contact_height(y)) == pytest.approx(s0, abs=1e-14)
+
+
+@pytest.mark.parametrize("rule", dd.RULES)
+def test_positions_are_consistent_with_the_energy(rule):
+    """positions() reproduces the chord r(1) - r(s0) that the energy's interface term uses
+    (same rule above s0) and observables' x_tip; a straight vertical hair sits at (0, s)."""
+    sc = Scene("P1", tilted=True)
+    p = _params(sc, 100.0, 1.5, 2.0, 5.0)
+    m = dd.Mesh(3, 20, rule)
+    y = dd.initial_guess(sc, p, m, 0.4, lambda s: 5 * DEG + 0.8 * s * (2.0 - s))
+    x, z = dd.positions(y, sc, p, m)
+    dx, dz, _ = dd._upper_chord(y, sc, p, m)
+    assert float(x[-1] - x[3]) == pytest.approx(float(dx), abs=1e-15)
+    assert float(z[-1] - z[3]) == pytest.approx(float(dz), abs=1e-15)
+    assert float(x[-1]) == pytest.approx(float(dd.observables(y, sc, p, m).x_tip), abs=1e-15)
+    straight = dd.initial_guess(Scene("P1"), p, m, 0.4)
+    x, z = dd.positions(straight, Scene("P1"), p, m)
+    np.testing.assert_allclose(x, 0.0, atol=1e-16)
+    np.testing.assert_allclose(z, dd.node_arclengths(straight, m), atol=1e-15)
