@@ -383,34 +383,27 @@ def _complete(m):
     return rf, e, rd_y / 6, -rd_z / 6
 
 
-@jax.custom_jvp
-def _ellipk(m):
-    ok, ms = _valid(m)
-    return _nan_unless(ok, _complete(ms)[0])[0]
+def _complete_integral(index):
+    """K (index 0) or E (index 1) of :func:`_complete` with its m-derivative as custom JVP."""
+
+    @jax.custom_jvp
+    def integral(m):
+        ok, ms = _valid(m)
+        return _nan_unless(ok, _complete(ms)[index])[0]
+
+    @integral.defjvp
+    def integral_jvp(primals, tangents):
+        (m,), (dm,) = primals, tangents
+        ok, ms = _valid(m)
+        values = _complete(ms)
+        value, slope = _nan_unless(ok, values[index], values[index + 2])
+        return value, slope * dm
+
+    return integral
 
 
-@_ellipk.defjvp
-def _ellipk_jvp(primals, tangents):
-    (m,), (dm,) = primals, tangents
-    ok, ms = _valid(m)
-    k, _, dk, _ = _complete(ms)
-    k, dk = _nan_unless(ok, k, dk)
-    return k, dk * dm
-
-
-@jax.custom_jvp
-def _ellipe(m):
-    ok, ms = _valid(m)
-    return _nan_unless(ok, _complete(ms)[1])[0]
-
-
-@_ellipe.defjvp
-def _ellipe_jvp(primals, tangents):
-    (m,), (dm,) = primals, tangents
-    ok, ms = _valid(m)
-    _, e, _, de = _complete(ms)
-    e, de = _nan_unless(ok, e, de)
-    return e, de * dm
+_ellipk = _complete_integral(0)
+_ellipe = _complete_integral(1)
 
 
 @jax.jit
