@@ -13,8 +13,9 @@ library). Sections:
    extrapolation, against the exact solution of the analytic core (table + PNG).
 
 Usage:  python benchmarks/bench_minimiser.py [--quick] [--out DIR]
-``--quick`` runs 512 points and skips section 3 (under 3 minutes); its last line is
-``speedup_vs_scipy: X``, X the per-point time ratio scipy / jaxhair measured in that run.
+``--quick`` runs 512 points, skips the jaxopt baseline (~100 s of compilation) and section 3
+(under 3 minutes); its last line is ``speedup_vs_scipy: X``, X the per-point time ratio
+scipy / jaxhair measured in that run. Only the full run writes ``results.json``.
 """
 
 from __future__ import annotations
@@ -235,7 +236,7 @@ def jaxopt_batch(params, mesh, y0, maxiter=500):
 # ---------------------------------------------------------------- sections
 
 
-def section_speed(n_points, n_baseline, repeats):
+def section_speed(n_points, n_baseline, repeats, batched_baselines=("optax", "jaxopt")):
     mesh = dd.mesh(64)
     params = random_points(n_points)
     y0 = starts(params, mesh)
@@ -314,7 +315,7 @@ def section_speed(n_points, n_baseline, repeats):
     sub = np.arange(n_baseline)
     ps, ys = take(params, sub), y0[sub]
     for name, make in (("optax_lbfgs_vmap", optax_batch), ("jaxopt_lbfgs_vmap", jaxopt_batch)):
-        if name.startswith("jaxopt") and jaxopt is None:
+        if name.split("_")[0] not in batched_baselines or (name[:6] == "jaxopt" and not jaxopt):
             continue
         f, args = make(ps, mesh, ys)
         t = time.perf_counter()
@@ -487,7 +488,8 @@ def main(argv=None):
     env = environment()
     log("[env]", json.dumps(env))
     if args.quick:
-        speed = section_speed(512, 128, repeats=3)
+        # jaxopt alone compiles for ~100 s (RESULTS.md): it runs in the full benchmark only
+        speed = section_speed(512, 128, repeats=3, batched_baselines=("optax",))
         iters = section_iterations(128, (8, 32, 128, 512))
         report = {"env": env, "speed": speed, "iterations": iters}
     else:

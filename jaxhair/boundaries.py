@@ -24,7 +24,12 @@ import jax
 import jax.numpy as jnp
 
 from jaxhair.analytic import shape_fixed_s0, theta_eq
-from jaxhair.closed_forms import anti_cassie_angle, young_from_anti_cassie, young_from_cassie
+from jaxhair.closed_forms import (
+    anti_cassie_angle,
+    cassie_angle,
+    young_from_anti_cassie,
+    young_from_cassie,
+)
 from jaxhair.params import HairParams, Scene
 from jaxhair.roots import solve_root
 
@@ -44,6 +49,22 @@ def young_from_shape_angle(scene: Scene, theta_shape, a_over_dy):
     if scene.three_d:
         return young_from_cassie(theta_shape, a_over_dy)
     return theta_shape
+
+
+def young_from_shape_angle_clamped(scene: Scene, theta_shape, a_over_dy):
+    """Like :func:`young_from_shape_angle`, but in 3D a shape angle below the smallest reachable
+    Cassie angle (``arccos(-1 + 2 pi a/Dy)``, reached at theta_Y = 0) maps to theta_Y = 0
+    instead of NaN. The clamp keeps a residual that uses theta_Y continuous (and finite) on both
+    sides of the reachable range, so a root bracket there is not lost; results must still be
+    checked with the unclamped map (a point of the clamped region is no equilibrium at all)."""
+    if not scene.three_d:
+        return theta_shape
+    # the inverse's bracket starts at eps (closed_forms._invert_increasing): clamp onto it
+    eps = jnp.finfo(jnp.result_type(theta_shape, float)).eps
+    t_min = cassie_angle(eps, a_over_dy)
+    reachable = theta_shape >= t_min
+    inverse = young_from_cassie(jnp.where(reachable, theta_shape, t_min), a_over_dy)
+    return jnp.where(reachable, inverse, 0.0)
 
 
 def young_from_pin_angle(scene: Scene, theta_pin, a_over_dy):
@@ -136,15 +157,23 @@ def depinning_curve(
     """P1 -> C by depinning from the tip, parametrised by the equilibrium contact point ``s0``
     (1D array in [0, 1)): at each s0 the w solving ``alpha - psi_tip = theta_pin(theta_Y)`` with
     theta_Y the Young angle for which s0 is an equilibrium. Valid where that equilibrium is stable.
-    Its ``s0 = 0`` point is the cusp."""
+    Its ``s0 = 0`` point is the cusp.
+
+    3D: where theta_eq(s0) is below the smallest reachable Cassie angle no Young angle makes s0
+    an equilibrium; the residual there uses theta_Y = 0 (pinning angle 0, i.e. depinned), which
+    keeps it continuous so that a depinning point just inside the reachable range (cusps near
+    theta_Y -> 0) is still bracketed. Points whose root falls outside the reachable range, or
+    whose shape solve fails, are not ``valid``."""
     s0 = jnp.asarray(s0, float)
     grid = jnp.geomspace(w_min, w_max, n_scan, dtype=s0.dtype)
 
     def margin(s0_, w_):
         p = _params(scene, w_, D, omega)
         sh = shape_fixed_s0(scene, p, s0_)
-        theta_y = young_from_shape_angle(scene, jnp.pi - sh.alpha + sh.psi0, a_over_dy)
-        return (sh.alpha - sh.psi_tip) - _pin_angle(scene, theta_y, a_over_dy)
+        theta_y = young_from_shape_angle_clamped(scene, jnp.pi - sh.alpha + sh.psi0, a_over_dy)
+        value = (sh.alpha - sh.psi_tip) - _pin_angle(scene, theta_y, a_over_dy)
+        # a failed shape solve leaves finite garbage angles: never let it make a sign change
+        return jnp.where(sh.ok, value, jnp.nan)
 
     def one(s0_):
         root = solve_root(lambda x: margin(s0_, x), grid, n_rounds=12)

@@ -109,8 +109,9 @@ class Observables(NamedTuple):
         x_tip: x(1) - x(0), horizontal tip displacement.
         pinned: Gibbs pinning test alpha - psi_tip < theta_pin (paper eq. depin; anti-Cassie
             angle in 3D).
-        touching: P2 only: the facing tips of a doublet overlap (2 x_tip >= D), outside the
-            model's validity. Always False for P1.
+        touching: outside the model's validity: P2, the facing tips of a doublet overlap
+            (2 x_tip >= D); P1, the tip reaches the next hair's contact point (x(1) - x(s0)
+            >= D, the analytic core's ``SHAPE_CLEARANCE``).
     """
 
     s0: jax.Array
@@ -148,8 +149,14 @@ def sincos(x):
     per-point sin/cos of zeta once per element of the (B, n) gradient). An optimisation
     barrier is stripped by the CPU compiler; a while loop is not, so the values are produced
     by a loop whose trip count (one) XLA cannot see statically. The derivative rule reuses
-    the stored values.
+    the stored values; it is itself built on ``sincos``, so every order of forward and
+    reverse differentiation (jax.grad, jax.jvp, jax.hessian) and vmap work
+    (tests/test_discrete.py checks Hessians and parameter derivatives against differences).
+    Measured (P1, N = 64, 512 points, loaded 2-core machine): the batched solve takes 82-105
+    us/point with this store, 199-217 with plain jnp.sin/jnp.cos and 179-211 with an
+    optimisation barrier; compilation time is about the same for all three.
     """
+    x = jnp.asarray(x)  # also for Python scalars
     one = (x == x).any().astype(jnp.int32)  # 1 unless every entry is NaN: opaque to XLA
     nan = jnp.full_like(x, jnp.nan)  # an all-NaN input (zero trips) still gives NaN
 
@@ -286,7 +293,12 @@ def observables(y, scene: Scene, params: HairParams, mesh: Mesh) -> Observables:
     lo_x, _ = _segment_sums(psi[: mesh.n_lower + 1], d_lo, "exact", need_z=False)
     x_tip = h1 * lo_x + dx
     psi_tip = psi[-1]
-    touching = (2.0 * x_tip >= params.D) if scene.state == "P2" else jnp.zeros_like(x_tip, bool)
+    if scene.state == "P2":
+        touching = 2.0 * x_tip >= params.D
+    else:
+        # the interface runs from the tip to the next hair's contact point, D - dx to the
+        # right of it: at dx >= D it would run backwards (as analytic.SHAPE_CLEARANCE)
+        touching = dx >= params.D
     return Observables(
         s0=contact_height(y),
         psi0=psi[mesh.n_lower],

@@ -129,7 +129,7 @@ def solve(
     """
     t0 = time.perf_counter()
     meshes = level_meshes(n_segments, levels, n_lower=n_lower, rule=rule)
-    options = minimise.SolverOptions() if options is None else options
+    options = minimise.default_options() if options is None else options
     results = []
     start = None
     if y0 is not None:

@@ -43,7 +43,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxhair import discrete
+from jaxhair import discrete, precision
 from jaxhair.params import HairParams, Scene
 
 # ---------------------------------------------------------------- codes
@@ -63,7 +63,7 @@ _FAILURES = {
     LINESEARCH: "line search failed to decrease the energy, even from steepest descent",
     NONFINITE: "energy or gradient not finite (invalid parameters or starting point?)",
     COARSE_MESH: "a segment turns by more than pi/2: mesh far too coarse, refine it",
-    HAIRS_TOUCH: "P2 doublet tips overlap (2 x_tip >= D): outside the model's validity",
+    HAIRS_TOUCH: "hairs touch (P2: 2 x_tip >= D; P1: tip beyond the next hair's contact point)",
     NOT_MINIMUM: "stationary but not a minimum (the second-order test failed)",
     LEVELS_DISAGREE: "meshes of an extrapolation disagree on the state (or one failed)",
 }
@@ -150,6 +150,20 @@ class SolverOptions:
         for name in ("max_iter", "max_evals", "memory", "slots", "chunk"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)!r}")
+
+
+def default_options(dtype=None) -> SolverOptions:
+    """Default :class:`SolverOptions` for the working ``dtype`` (default: JAX's float).
+
+    float64: ``gtol = 1e-9``, ``f_noise = 1e-12``. Narrower floats cannot reach those (the
+    gradient's rounding is ~1e3 eps), so float32 uses ``gtol = 1e-4``, ``f_noise = 1e-6``:
+    measured on 100 P1 points (``benchmarks/EXTREMES.md``), all converge, energies agree with
+    float64 to 3e-7 and s0 to 2e-4, where the float64 defaults let none converge.
+    """
+    dtype = jnp.result_type(float) if dtype is None else jnp.dtype(dtype)
+    if jnp.finfo(dtype).bits >= 64:
+        return SolverOptions()
+    return SolverOptions(gtol=1e-4, f_noise=1e-6)
 
 
 class Iterate(NamedTuple):
@@ -530,8 +544,15 @@ class MinimiseResult(NamedTuple):
         failure: failure code (:func:`failure_reason`); ``OK`` (0) when converged.
         y: the minimiser in the variables of :mod:`jaxhair.discrete` (for warm starts).
         wall_time: wall-clock seconds of the batch's solve, compilation excluded (host
-            measured; NaN from :func:`minimise_point`). Per point: ``wall_time / size``.
-        compile_time: seconds spent compiling in this call (0 when the executable was cached).
+            measured; NaN from the pure :func:`minimise_point` and :func:`minimise_batch`).
+            Per point: ``wall_time / size``.
+        compile_time: seconds spent compiling in this call (0 when the executable was cached;
+            NaN from the pure functions).
+
+    A single mesh gives no error estimate: :func:`jaxhair.extrapolate.solve` solves on a
+    sequence of meshes (each warm-started from the previous) and returns per-point error
+    estimates of the energy, s0, alpha, psi0 and psi_tip with the run time of the whole call,
+    with or without Richardson extrapolation.
     """
 
     psi: jax.Array
@@ -646,31 +667,72 @@ def _default_start(scene, mesh, params, s0):
     return discrete.initial_guess(scene, params, mesh, s0)
 
 
-def minimise_point(
-    scene: Scene,
-    params: HairParams,
-    mesh: discrete.Mesh,
-    y0=None,
-    *,
-    s0=0.5,
-    options: SolverOptions | None = None,
-) -> MinimiseResult:
-    """Minimise one parameter point (scalar ``params`` leaves): a pure, jit/vmap-able function.
-
-    ``y0`` (length ``mesh.n_vars``) is the starting point; by default the straight hair at
-    contact height ``s0``. Same iterates as :func:`minimise`, without the work queue.
-    """
-    options = SolverOptions() if options is None else options
-    y0 = _default_start(scene, mesh, params, s0) if y0 is None else jnp.asarray(y0)
-    pb = jax.tree.map(lambda a: jnp.asarray(a, y0.dtype)[None], params)
-    raw = solve_batch_plain(scene, mesh, pb, y0[None], options)
-    raw = jax.tree.map(lambda a: a[0], raw)
-    return _finish(scene, mesh, options, params, raw)
-
-
 @partial(jax.jit, static_argnums=(0, 1))
 def _default_starts(scene, mesh, params, s0):
     return jax.vmap(lambda p, s: _default_start(scene, mesh, p, s))(params, s0)
+
+
+def _batch_inputs(scene, params, mesh, y0, s0):
+    """(batch shape, params flattened to (B,), starting points (B, n_vars)) for the drivers.
+
+    The batch shape broadcasts the ``params`` leaves, ``s0`` and the leading axes of ``y0``;
+    without ``y0`` the start is the straight hair at contact height ``s0``.
+    """
+    dtype = jnp.result_type(float)
+    shape = jnp.broadcast_shapes(*(jnp.shape(getattr(params, f)) for f in _FIELDS))
+    shape = jnp.broadcast_shapes(shape, jnp.shape(s0))
+    if y0 is not None:
+        shape = jnp.broadcast_shapes(shape, jnp.shape(y0)[:-1])
+    B = math.prod(shape)
+    pf = _flat_params(params, shape, dtype)
+    if y0 is None:
+        s0f = jnp.broadcast_to(jnp.asarray(s0, dtype), shape).reshape(B)
+        y0f = _default_starts(scene, mesh, pf, s0f)
+    else:
+        y0f = jnp.broadcast_to(jnp.asarray(y0, dtype), shape + (mesh.n_vars,))
+        y0f = y0f.reshape(B, mesh.n_vars)
+    return shape, pf, y0f
+
+
+def _unflatten(result: MinimiseResult, shape) -> MinimiseResult:
+    return jax.tree.map(lambda a: a.reshape(shape + a.shape[1:]), result)
+
+
+def minimise_batch(
+    scene: Scene,
+    params: HairParams,
+    mesh: discrete.Mesh,
+    y0,
+    *,
+    options: SolverOptions | None = None,
+    queue: bool = True,
+) -> MinimiseResult:
+    """The batched solver as a pure function: no compile cache, no timing (jit it yourself).
+
+    ``params`` leaves have shape (B,) and ``y0`` (B, ``mesh.n_vars``); every result field has
+    the batch axis B in front, ``wall_time`` and ``compile_time`` are NaN. Use it to put
+    several solves (other scenes or meshes) into one compiled program: compilation, not the
+    solve, dominates small batches. ``queue=True`` runs the work-queue driver
+    (:func:`solve_batch_queue`) that :func:`minimise` uses; ``queue=False`` one vmapped loop
+    (:func:`solve_batch_plain`): the same iterates, a smaller program (cheaper to compile),
+    but every member waits for the slowest.
+    """
+    options = default_options(y0.dtype) if options is None else options
+    driver = solve_batch_queue if queue else solve_batch_plain
+    raw = driver(scene, mesh, params, y0, options)
+    return jax.vmap(lambda p, r: _finish(scene, mesh, options, p, r))(params, raw)
+
+
+def minimise_point(scene, params, mesh, y0=None, *, s0=0.5, options=None) -> MinimiseResult:
+    """Minimise one parameter point (scalar ``params`` leaves): a pure, jit/vmap-able function.
+
+    Arguments as :func:`minimise`; ``y0`` (length ``mesh.n_vars``) defaults to the straight
+    hair at contact height ``s0``. The same iterates as :func:`minimise`, without the work
+    queue (:func:`minimise_batch` with ``queue=False`` on a batch of one); ``wall_time`` and
+    ``compile_time`` are NaN.
+    """
+    shape, pf, y0f = _batch_inputs(scene, params, mesh, y0, s0)
+    return _unflatten(minimise_batch(scene, pf, mesh, y0f, options=options, queue=False), shape)
 
 
 TRACE_COUNT = {"minimise": 0}  # incremented on every trace of the batched core (tests)
@@ -680,8 +742,7 @@ _COMPILED = {}  # (scene, mesh, options, batch size, dtype) -> compiled executab
 @partial(jax.jit, static_argnums=(0, 1, 2))
 def _minimise_core(scene, mesh, options, params, y0):
     TRACE_COUNT["minimise"] += 1  # Python side effect: runs only when jit (re)traces
-    raw = solve_batch_queue(scene, mesh, params, y0, options)
-    return jax.vmap(lambda p, r: _finish(scene, mesh, options, p, r))(params, raw)
+    return minimise_batch(scene, params, mesh, y0, options=options)
 
 
 def minimise(
@@ -701,28 +762,20 @@ def minimise(
         mesh: discretisation (:func:`jaxhair.discrete.mesh`).
         y0: optional starting points, shape ``batch + (mesh.n_vars,)`` (or one vector for
             all); default: straight hairs at contact height ``s0`` (broadcast to the batch).
-        options: :class:`SolverOptions`.
+        options: :class:`SolverOptions`; default :func:`default_options` of the dtype.
 
     Returns one :class:`MinimiseResult` with the batch shape. One compilation per scene, mesh,
     options and batch size (cached for the session); ``wall_time`` is the measured solve time
-    of the whole batch, ``compile_time`` the compilation time paid by this call.
+    of the whole batch, ``compile_time`` the compilation time paid by this call. For an error
+    estimate of the discretisation (and Richardson extrapolation in N) use
+    :func:`jaxhair.extrapolate.solve`.
     """
-    options = SolverOptions() if options is None else options
-    dtype = jnp.result_type(float)
-    shape = jnp.broadcast_shapes(*(jnp.shape(getattr(params, f)) for f in _FIELDS))
-    shape = jnp.broadcast_shapes(shape, jnp.shape(s0))
-    if y0 is not None:
-        shape = jnp.broadcast_shapes(shape, jnp.shape(y0)[:-1])
-    B = math.prod(shape)
-    pf = _flat_params(params, shape, dtype)
-    if y0 is None:
-        s0f = jnp.broadcast_to(jnp.asarray(s0, dtype), shape).reshape(B)
-        y0f = _default_starts(scene, mesh, pf, s0f)
-    else:
-        y0f = jnp.broadcast_to(jnp.asarray(y0, dtype), shape + (mesh.n_vars,))
-        y0f = y0f.reshape(B, mesh.n_vars)
+    shape, pf, y0f = _batch_inputs(scene, params, mesh, y0, s0)
+    options = default_options(y0f.dtype) if options is None else options
+    if options.hessian_check != "none":
+        precision.warn_float32_verdict(y0f, what="a minimum verdict (second-order test)")
     jax.block_until_ready((pf, y0f))
-    key = (scene, mesh, options, B, jnp.dtype(dtype).name)
+    key = (scene, mesh, options, math.prod(shape), jnp.dtype(y0f.dtype).name)
     compile_time = 0.0
     if key not in _COMPILED:
         t0 = time.perf_counter()
@@ -731,8 +784,8 @@ def minimise(
     t1 = time.perf_counter()
     res = jax.block_until_ready(_COMPILED[key](pf, y0f))
     t2 = time.perf_counter()
-    res = jax.tree.map(lambda a: a.reshape(shape + a.shape[1:]), res)
-    return res._replace(
+    dtype = y0f.dtype
+    return _unflatten(res, shape)._replace(
         wall_time=jnp.asarray(t2 - t1, dtype), compile_time=jnp.asarray(compile_time, dtype)
     )
 

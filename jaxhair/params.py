@@ -10,6 +10,15 @@ differentiation work:
 
 Units: lengths in the hair length L, energies in gamma*L (2D, per unit depth) or gamma*Dy*L (3D),
 angles in radians. ``w = sqrt(gamma/K) L`` in 2D and ``sqrt(gamma Dy/K) L`` in 3D (paper Sec. 3D).
+
+Input validation (host side, never inside ``jit``; JAX tracers pass unchecked so batched and
+differentiated code is not slowed down): :func:`make_params` and :func:`validate_params` for the
+physical numbers, :func:`check_s0`, :func:`check_segments` (mesh sizes), :func:`check_grid` (sweep
+grids), :func:`check_state` (state names) and :func:`check_doublet_clearance` (overlapping
+hairs of a doublet). Every check raises ``ValueError`` with the text
+``"<name> = <value> is outside the allowed range <range>"`` (or ``"... is not allowed; allowed
+values are ..."`` for names), so the offending parameter, its value and what is allowed are
+always in the message.
 """
 
 from __future__ import annotations
@@ -48,8 +57,7 @@ class Scene:
     three_d: bool = False
 
     def __post_init__(self):
-        if self.state not in STATES:
-            raise ValueError(f"state must be one of {STATES}, got {self.state!r}")
+        check_state(self.state)
         if self.state == "P2" and self.tilted:
             raise ValueError(
                 "state 'P2' with tilted=True is not supported: the doublet's mirror symmetry "
@@ -80,16 +88,13 @@ class HairParams:
 def make_params(theta, w, D, omega=0.0, a_over_dy=0.0, *, scene: Scene | None = None):
     """Build :class:`HairParams` from numbers or arrays, validating them outside ``jit``.
 
-    Raises ``ValueError`` naming the parameter, its offending value and the allowed range.
-    Values that are JAX tracers are not checked (validation belongs outside traced code).
+    Raises ``ValueError`` naming the parameter, its offending value and the allowed range
+    (non-finite, non-real, negative or out-of-range values; a non-zero ``omega`` in a doublet
+    scene, whose mirror symmetry needs vertical roots). Values that are JAX tracers are not
+    checked (validation belongs outside traced code).
     """
     scene = Scene() if scene is None else scene
-    _check("theta", theta, 0.0, math.pi, "(0, pi) rad")
-    _check("w", w, 0.0, math.inf, "(0, inf)")
-    _check("D", D, 0.0, math.inf, "(0, inf)")
-    _check("omega", omega, -math.pi / 2, math.pi / 2, "(-pi/2, pi/2) rad")
-    if scene.three_d:
-        _check("a_over_dy", a_over_dy, 0.0, 0.5, "(0, 0.5]", closed_hi=True)
+    _check_numbers(scene, theta, w, D, omega, a_over_dy)
     return HairParams(
         theta=jnp.asarray(theta),
         w=jnp.asarray(w),
@@ -99,14 +104,136 @@ def make_params(theta, w, D, omega=0.0, a_over_dy=0.0, *, scene: Scene | None = 
     )
 
 
-def _check(name, value, lo, hi, allowed, closed_hi=False):
+def validate_params(scene: Scene, params: HairParams) -> HairParams:
+    """Check an existing :class:`HairParams` (e.g. built directly, not by :func:`make_params`)
+    against ``scene`` with the same rules as :func:`make_params`; returns ``params`` unchanged.
+    Host side: call it at the entry of a public function, outside ``jit`` (tracers pass)."""
+    _check_numbers(scene, params.theta, params.w, params.D, params.omega, params.a_over_dy)
+    return params
+
+
+def _check_numbers(scene, theta, w, D, omega, a_over_dy):
+    _check("theta", theta, 0.0, math.pi, "(0, pi) rad")
+    _check("w", w, 0.0, math.inf, "(0, inf)")
+    _check("D", D, 0.0, math.inf, "(0, inf)")
+    _check("omega", omega, -math.pi / 2, math.pi / 2, "(-pi/2, pi/2) rad")
+    if scene.state == "P2":
+        # Scene forbids tilted doublets; an untilted one would silently ignore omega.
+        _check(
+            "omega",
+            omega,
+            0.0,
+            0.0,
+            "{0} for state 'P2' (the doublet needs vertical roots)",
+            closed_lo=True,
+            closed_hi=True,
+        )
+    if scene.three_d:
+        _check("a_over_dy", a_over_dy, 0.0, 0.5, "(0, 0.5]", closed_hi=True)
+
+
+def _as_real_array(name, value):
+    """``value`` as a float numpy array; ValueError naming ``name`` if it is not real numbers."""
+    try:
+        arr = np.asarray(value)
+    except Exception as err:  # ragged lists and the like
+        raise ValueError(f"{name} = {value!r} is not an array of real numbers") from err
+    if arr.dtype == object or arr.dtype.kind not in "biuf":
+        raise ValueError(f"{name} = {value!r} is not an array of real numbers")
+    return arr.astype(float)
+
+
+def _check(name, value, lo, hi, allowed, closed_lo=False, closed_hi=False):
     if isinstance(value, jax.core.Tracer):
         return
-    arr = np.asarray(value, dtype=float)
-    bad = ~np.isfinite(arr) | (arr <= lo) | ((arr > hi) if closed_hi else (arr >= hi))
+    arr = _as_real_array(name, value)
+    below = (arr < lo) if closed_lo else (arr <= lo)
+    above = (arr > hi) if closed_hi else (arr >= hi)
+    bad = ~np.isfinite(arr) | below | above
     if np.any(bad):
         first = float(arr[bad].flat[0])
         raise ValueError(f"{name} = {first!r} is outside the allowed range {allowed}")
+
+
+def check_s0(s0, name: str = "s0"):
+    """Contact heights must be finite and in [0, 1] (units of L). Returns ``s0`` unchanged."""
+    _check(name, s0, 0.0, 1.0, "[0, 1]", closed_lo=True, closed_hi=True)
+    return s0
+
+
+def check_state(state, name: str = "state"):
+    """A state name must be one of :data:`STATES`. Returns it unchanged."""
+    if not isinstance(state, str) or state not in STATES:
+        raise ValueError(f"{name} = {state!r} is not allowed: {name} must be one of {STATES}")
+    return state
+
+
+# Largest mesh accepted: far past any useful resolution (the O(h^2) error at N = 1024 is already
+# ~1e-8 gamma L), and it keeps an accidental huge N from allocating (B, N) arrays of gigabytes.
+MAX_SEGMENTS = 1 << 16
+# Largest sweep grid side, as on the command line (2001 x 2001 is 4e6 points).
+MAX_GRID = 2001
+
+
+def _check_int(name, n, lo, hi):
+    if isinstance(n, jax.core.Tracer):
+        raise ValueError(f"{name} must be a static Python integer, got a traced value")
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
+        if isinstance(n, (float, np.floating)) and float(n).is_integer():
+            n = int(n)
+        else:
+            raise ValueError(f"{name} = {n!r} is not an integer; allowed range [{lo}, {hi}]")
+    if not lo <= int(n) <= hi:
+        raise ValueError(f"{name} = {int(n)} is outside the allowed range [{lo}, {hi}]")
+    return int(n)
+
+
+def check_segments(n_segments, n_lower: int = 1):
+    """Validate a mesh size: ``n_segments`` segments per hair in total, ``n_lower`` of them on
+    [0, s0]; both integers with ``1 <= n_lower < n_segments <= MAX_SEGMENTS`` (each of the two
+    segment groups needs at least one segment). Returns ``(n_segments, n_lower)`` as ints."""
+    n_segments = _check_int("n_segments", n_segments, 2, MAX_SEGMENTS)
+    n_lower = _check_int("n_lower", n_lower, 1, n_segments - 1)
+    return n_segments, n_lower
+
+
+def check_grid(n_theta, n_w):
+    """Validate sweep grid sizes: integers in [2, MAX_GRID] each. Returns them as ints."""
+    return _check_int("n_theta", n_theta, 2, MAX_GRID), _check_int("n_w", n_w, 2, MAX_GRID)
+
+
+def check_doublet_clearance(scene: Scene, params: HairParams, s0):
+    """Raise ``ValueError`` if the facing hairs of a doublet overlap at contact point(s) ``s0``.
+
+    In P2 neighbours bend toward each other; the model holds only while the facing tips stay
+    apart, ``2 x_tip < D`` (x_tip from the exact shape, :func:`jaxhair.analytic.hair_geometry`).
+    The message names D, its value and the allowed range ``(2 x_tip, inf)`` at that point.
+    Host side (evaluates the analytic shape once); does nothing for P1 scenes or traced input.
+    """
+    if scene.state != "P2":
+        return
+    leaves = (params.theta, params.w, params.D, params.omega, params.a_over_dy, s0)
+    if any(isinstance(x, jax.core.Tracer) for x in leaves):
+        return
+    check_s0(s0)
+    validate_params(scene, params)
+    from jaxhair import analytic  # local import: analytic depends on this module
+
+    geo = analytic.hair_geometry(scene, params, s0)
+    x_tip = np.asarray(geo.x_tip, float)
+    D = np.broadcast_to(np.asarray(params.D, float), x_tip.shape)
+    w = np.broadcast_to(np.asarray(params.w, float), x_tip.shape)
+    s = np.broadcast_to(np.asarray(s0, float), x_tip.shape)
+    bad = np.isfinite(x_tip) & (2.0 * x_tip >= D)
+    if np.any(bad):
+        i = np.flatnonzero(bad.ravel())[0]
+        lim = 2.0 * x_tip.ravel()[i]
+        raise ValueError(
+            f"D = {float(D.ravel()[i])!r} is outside the allowed range ({lim:.6g}, inf) for the "
+            f"P2 doublet at w = {float(w.ravel()[i])!r}, s0 = {float(s.ravel()[i])!r}: the "
+            "facing tips overlap "
+            f"(2 x_tip = {lim:.6g} >= D)"
+        )
 
 
 def wetting_angles(scene: Scene, params: HairParams):

@@ -18,10 +18,12 @@ import pytest
 from jaxhair import analytic
 from jaxhair import chain as ch
 from jaxhair import discrete as dd
+from jaxhair import stability as stb
 from jaxhair.params import HairParams, Scene
 
-# Heavy (minutes on 2 cores): run with `pytest -m slow`; kept out of the default CI run.
-pytestmark = pytest.mark.slow
+# Heavy (minutes on 2 cores): every test is marked slow (run with `pytest -m slow`) except the
+# band check at a point inside and points outside the unstable band, which runs by default
+# (one compiled batch, ~20 s on 2 loaded cores).
 
 DEG = math.pi / 180.0
 D = 2.0
@@ -103,6 +105,7 @@ def _random_cell(spec, rng, s0=0.6, scale=0.3):
 # ---------------------------------------------------------------- energy and reductions
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("omega", [0.0, 5 * DEG, -5 * DEG])
 def test_one_hair_cell_is_the_single_hair_energy(omega):
     """M = 1 (a = tip, b = s0): exactly jaxhair.discrete's P1 energy, midpoint rule, same mesh,
@@ -125,6 +128,7 @@ def test_one_hair_cell_is_the_single_hair_energy(omega):
         assert abs(float(ch.energy(x, spec, p)) - float(dd.energy(y, scene, p, mesh))) < 1e-13
 
 
+@pytest.mark.slow
 def test_doublet_cell_is_twice_the_single_hair_doublet():
     """M = 2 with gap 0 (tip, tip) and gap 1 (s0, s0), mirror-image hairs: twice the single-hair
     P2 energy, |Lambda| - D = -(x(1) - x(s0)) per hair."""
@@ -187,6 +191,7 @@ def _reference_chain_energy(cells, spec, theta, w, d):
     return e
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["P1x3", "P2x2", "Q1x2", "Ux2"])
 def test_nonuniform_chain_against_reference(name):
     """Chains of 3-4 hairs with different random shapes and contacts in every hair (the coupling
@@ -204,6 +209,7 @@ def test_nonuniform_chain_against_reference(name):
     assert abs(e - _reference_chain_energy(np.asarray(cells), spec, theta, w, D)) < 1e-12
 
 
+@pytest.mark.slow
 def test_flat_states():
     """Straight hairs: F (tips everywhere) has E = 0; U (one flooded gap per pair) has
     E = -D (1 + cos theta) - 2 cos theta per pair; P1 at s0 has -(1 - s0) cos(theta) + the
@@ -219,6 +225,7 @@ def test_flat_states():
     assert abs(e - (-0.7 * math.cos(theta) + math.hypot(D, 0.7) - D)) < 1e-14
 
 
+@pytest.mark.slow
 def test_spec_validation():
     with pytest.raises(ValueError, match="mesh pieces"):
         ch.ChainSpec((ch.Gap("tip", "free"),), ((16,),))
@@ -231,6 +238,7 @@ def test_spec_validation():
 # ---------------------------------------------------------------- equilibria and Bloch blocks
 
 
+@pytest.mark.slow
 def test_equilibria_converge_and_match_analytic(p1, p2, exact):
     """The polished states are critical points of the full periodic energy, their angle is the
     exact theta_eq(s0) = pi - alpha + psi0 to O(h^2) (N = 16: 1e-3 rad), the doublet's two
@@ -244,6 +252,7 @@ def test_equilibria_converge_and_match_analytic(p1, p2, exact):
         np.testing.assert_allclose(np.asarray(st.pin_margin), teq - beta, atol=2e-3)
 
 
+@pytest.mark.slow
 def test_k0_block_is_the_single_hair_stability(p1, p2, exact):
     """The k = 0 block's lowest eigenvalue has the sign of d theta_eq/d s0 (paper eq.
     stabilityYoung), from central differences of the exact theta_eq, for P1 and P2."""
@@ -272,6 +281,29 @@ def test_p1_band_inside_and_outside(p1):
     assert bool(near.stable) and float(near.k_min) == 0.0
 
 
+def test_k0_spectrum_equals_single_hair_free_hessian(p1):
+    """The k = 0 block of the one-hair cell is the single-hair Hessian of
+    :func:`jaxhair.stability.free_hessian` in (s0, q) on the same mesh (8 + 8 segments,
+    midpoint rule; the two energies are identical, see the first test): the chain Hessian
+    comes from cell variables (s0, q) directly, the single-hair one from (zeta, q) through the
+    change of variables, so agreement to rounding (1e-9 relative to eigenvalues of order 1)
+    checks that change. In band and deep in P1."""
+    w, _, pol, st = p1
+    mesh = dd.Mesh(8, 8, "midpoint")
+    scene = Scene("P1")
+    spectrum = jax.jit(lambda x, p: ch.bloch_spectrum(x, SPEC1, p, jnp.zeros(1))[0])
+    hess = jax.jit(lambda y, p: stb.free_hessian(y, scene, p, mesh).eigenvalues)
+    for i in (IN_BAND, DEEP):
+        p = _params(jnp.asarray(w[i]), pol.theta[i])
+        x = pol.x[i]
+        y = x.at[0].set(jnp.arcsin(jnp.sqrt(x[0])))
+        lam_single = np.asarray(hess(y, p))
+        lam_chain = np.asarray(spectrum(x, p))
+        np.testing.assert_allclose(lam_single, lam_chain, rtol=1e-9, atol=1e-9)
+        assert abs(lam_single[0] - float(st.lam_k0[i])) < 1e-9
+
+
+@pytest.mark.slow
 def test_doublet_against_all_wavenumbers(p2):
     """P2: the stable doublets (before the fold) are stable at every k, the weakest mode being
     k = 0; beyond the fold the k = 0 block is unstable. Tips joined: pinned."""
@@ -281,6 +313,7 @@ def test_doublet_against_all_wavenumbers(p2):
     assert np.all(np.asarray(st.pin_margin) > 0)
 
 
+@pytest.mark.slow
 def test_bloch_blocks_equal_dense_chain(p1, p2):
     """A chain of K cells has exactly the union of the Bloch spectra at k = 2 pi j / K: P1 with
     K = 4 hairs at the in-band point, P2 with K = 2 cells (4 hairs)."""
@@ -298,6 +331,7 @@ def test_bloch_blocks_equal_dense_chain(p1, p2):
         np.testing.assert_allclose(edge(x, spec, p), lam[copies:], atol=1e-11)
 
 
+@pytest.mark.slow
 def test_fixed_theta_newton_reproduces_contact_path(p1):
     """Newton at fixed theta (the state the user asks for by its angle), started from the exact
     shape, lands on the state of the contact parametrisation, with the same verdict."""
@@ -309,6 +343,7 @@ def test_fixed_theta_newton_reproduces_contact_path(p1):
     np.testing.assert_allclose(st2.lam_k, st.lam_k[np.asarray(idx)], atol=1e-10)
 
 
+@pytest.mark.slow
 def test_loop_vmap_jit_agree(p1):
     """Energy and the lowest Bloch eigenvalues of the in-band and deep states: a Python loop
     of jitted calls, vmap(jit) and jit(vmap) agree."""

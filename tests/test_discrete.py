@@ -23,6 +23,14 @@ except ImportError:  # pragma: no cover - run from the repository root
 
 DEG = math.pi / 180.0
 
+# Eager evaluation dispatches (and compiles) every primitive separately: about 5x the CPU time
+# of one jitted program here (measured: a Hessian at N = 24, 6.1 s eager, 1.1 s jitted), so
+# the tests evaluate through these jitted wrappers (scene and mesh static).
+_energy = jax.jit(dd.energy, static_argnums=(1, 3))
+_grad = jax.jit(jax.grad(dd.energy), static_argnums=(1, 3))
+_hessian = jax.jit(jax.hessian(dd.energy), static_argnums=(1, 3))
+_observables = jax.jit(dd.observables, static_argnums=(1, 3))
+
 # (state, s0, theta [deg], w, D, omega [deg])
 REF_CASES = [
     ("P1", 0.6, 100.0, 1.5, 2.0, 0.0),
@@ -58,14 +66,14 @@ def test_energy_matches_reference_at_same_discretisation(case):
     y = dd.encode(jnp.asarray(sol["psi"]), s0, sc, p, m)
     np.testing.assert_allclose(dd.node_angles(y, sc, p, m), sol["psi"], atol=1e-14)
     np.testing.assert_allclose(dd.node_arclengths(y, m), sol["s"], atol=1e-15)
-    assert abs(float(dd.energy(y, sc, p, m)) - sol["energy"]) < 1e-13
-    ob = dd.observables(y, sc, p, m)
+    assert abs(float(_energy(y, sc, p, m)) - sol["energy"]) < 1e-13
+    ob = _observables(y, sc, p, m)
     assert abs(float(ob.alpha) - sol["alpha"]) < 1e-13
     assert abs(float(ob.psi_tip) - sol["psi_tip"]) < 1e-14
     # x_tip: ours integrates the exact arc below s0, the reference the trapezoid rule;
     # P2 validity flag must agree away from the threshold
     assert bool(ob.touching) == sol["touching"]
-    g = jax.grad(dd.energy)(y, sc, p, m)
+    g = _grad(y, sc, p, m)
     assert float(jnp.linalg.norm(g[1:])) < 1e-9
 
 
@@ -79,7 +87,7 @@ def test_straight_hair_closed_form():
             p = _params(sc, 100.0, 1.3, 2.0)
             for s0 in (0.0, 0.3, 1.0):
                 y = dd.initial_guess(sc, p, m, s0)
-                e = float(dd.energy(y, sc, p, m))
+                e = float(_energy(y, sc, p, m))
                 lam = math.hypot(2.0, 1.0 - s0) if state == "P1" else 2.0
                 expect = -(1.0 - s0) * math.cos(100 * DEG) + lam - 2.0
                 assert abs(e - expect) < 1e-15, (rule, state, s0)
@@ -95,7 +103,7 @@ def test_bending_hessian_is_identity_over_w2():
     w = 1.7
     p = _params(sc, 90.0, w, 2.0)  # cos(theta) = 0: no wetting term
     y = jnp.zeros(m.n_vars).at[0].set(0.5 * math.pi)  # s0 = 1: upper segments have zero length
-    H = jax.hessian(dd.energy)(y, sc, p, m)
+    H = _hessian(y, sc, p, m)
     np.testing.assert_allclose(H[1:, 1:], np.eye(m.n_segments) / w**2, atol=1e-14)
 
 
@@ -108,11 +116,11 @@ def test_ends_are_regular_and_stationary(rule):
     m = dd.mesh(16, rule=rule)
     p = _params(sc, 100.0, 1.5, 2.0)
     y1 = jnp.zeros(m.n_vars).at[0].set(0.5 * math.pi)
-    assert abs(float(dd.energy(y1, sc, p, m))) < 1e-30  # F is the reference state (cos(pi/2)^2)
-    g1 = jax.grad(dd.energy)(y1, sc, p, m)
+    assert abs(float(_energy(y1, sc, p, m))) < 1e-30  # F is the reference state (cos(pi/2)^2)
+    g1 = _grad(y1, sc, p, m)
     assert abs(float(g1[0])) < 1e-15
     y0 = jnp.zeros(m.n_vars).at[2:].set(0.3)  # s0 = 0, lower segment straight, upper bent
-    g0 = jax.grad(dd.energy)(y0, sc, p, m)
+    g0 = _grad(y0, sc, p, m)
     assert np.all(np.isfinite(np.asarray(g0)))
     assert abs(float(g0[0])) < 1e-15
 
@@ -198,7 +206,7 @@ def test_rules_agree_to_second_order():
     for n in (16, 32, 64):
         es = {
             r: float(
-                dd.energy(
+                _energy(
                     dd.initial_guess(sc, p, dd.mesh(n, rule=r), 0.3, psi_fn),
                     sc,
                     p,
@@ -227,8 +235,8 @@ def test_prolong_reproduces_nested_configuration():
     np.testing.assert_allclose(
         dd.node_angles(yf, sc, p, fine)[3::3], dd.node_angles(y, sc, p, coarse)[1:], atol=1e-14
     )
-    assert float(dd.energy(yf, sc, p, fine)) == pytest.approx(
-        float(dd.energy(y, sc, p, coarse)), abs=1e-14
+    assert float(_energy(yf, sc, p, fine)) == pytest.approx(
+        float(_energy(y, sc, p, coarse)), abs=1e-14
     )
 
 
@@ -269,3 +277,106 @@ def test_positions_are_consistent_with_the_energy(rule):
     x, z = dd.positions(straight, Scene("P1"), p, m)
     np.testing.assert_allclose(x, 0.0, atol=1e-16)
     np.testing.assert_allclose(z, dd.node_arclengths(straight, m), atol=1e-15)
+
+
+# Derivatives that other modules take of the energy: Hessians and Hessian-vector products at
+# minima (stability), and derivatives in the parameters (implicit differentiation). The
+# tilted 3D singlet reads every parameter (theta through the Cassie angle); the doublet has
+# the other interface term. A bent configuration off any minimum: every term is exercised.
+DIFF_SCENES = {"P1-tilt-3D": Scene("P1", tilted=True, three_d=True), "P2": Scene("P2")}
+DIFF_PARAMS = HairParams(theta=1.7, w=1.5, D=2.0, omega=0.08, a_over_dy=0.2)
+PARAM_FIELDS = ("theta", "w", "D", "omega", "a_over_dy")
+
+
+def _bent(scene, m, s0=0.4, amp=0.9):
+    p = jax.tree.map(lambda a: jnp.asarray(a, float), DIFF_PARAMS)
+    return p, dd.initial_guess(scene, p, m, s0, lambda s: 0.08 + amp * s * (2.0 - s))
+
+
+# (scene, rule) cases of the derivative tests: every rule on the tilted 3D singlet, and the
+# doublet's interface term on the default rule
+DIFF_CASES = [("P1-tilt-3D", r) for r in dd.RULES] + [("P2", "trapezoid")]
+H_STEP, P_STEP = 1e-5, 1e-6  # central-difference steps in y and in the parameters
+
+
+def _case_derivatives(name, rule):
+    """Derivatives of the energy at bent configurations and at the end s0 = 1, by autodiff and
+    by central differences of the gradient / energy (traced: called under one jit)."""
+    sc, m = DIFF_SCENES[name], dd.Mesh(2, 6, rule)
+    p, y = _bent(sc, m)
+    _, y2 = _bent(sc, m, s0=0.7, amp=-0.5)
+    y_end = jnp.zeros(m.n_vars).at[0].set(0.5 * math.pi)  # s0 = 1, straight hair (F)
+
+    def e(v, q):
+        return dd.energy(v, sc, q, m)
+
+    grad_y = jax.grad(e)
+    eye = jnp.eye(m.n_vars)
+    g_fd = jax.vmap(grad_y, (0, None))(jnp.concatenate([y + H_STEP * eye, y - H_STEP * eye]), p)
+    v = jnp.linspace(-1.0, 1.0, m.n_vars)
+    shifted = [_shifted(p, f, s * P_STEP) for f in PARAM_FIELDS for s in (1.0, -1.0)]
+    shifted = jax.tree.map(lambda *a: jnp.stack(a), *shifted)
+    e_sh, g_sh = jax.vmap(jax.value_and_grad(e), (None, 0))(y, shifted)
+    return {
+        "H": jax.hessian(e)(y, p),
+        # column j: (grad(y + h e_j) - grad(y - h e_j)) / 2h
+        "H_fd": (g_fd[: m.n_vars] - g_fd[m.n_vars :]).T / (2 * H_STEP),
+        "hvp": jax.jvp(lambda u: grad_y(u, p), (y,), (v,))[1],
+        "v": v,
+        "H_batched": jax.vmap(jax.hessian(e), (0, None))(jnp.stack([y, y2, y_end]), p),
+        "dE_dp": jax.grad(e, argnums=1)(y, p),
+        "d2E_dydp": jax.jacfwd(grad_y, argnums=1)(y, p),
+        "E_shifted": e_sh,
+        "g_shifted": g_sh,
+    }
+
+
+def _shifted(p, field, d):
+    return HairParams(**{k: getattr(p, k) + (d if k == field else 0.0) for k in PARAM_FIELDS})
+
+
+@pytest.fixture(scope="module")
+def derivatives():
+    """Every case of :func:`_case_derivatives` from one compiled program (compilation
+    dominates: one program for all cases costs ~1/2 of one per case)."""
+    out = jax.jit(lambda: {c: _case_derivatives(*c) for c in DIFF_CASES})()
+    return jax.tree.map(np.asarray, out)
+
+
+@pytest.mark.parametrize("case", DIFF_CASES, ids=[f"{n}-{r}" for n, r in DIFF_CASES])
+def test_hessian_matches_finite_differences_of_gradient(case, derivatives):
+    """jax.hessian of the energy (through the sincos while-loop store and its custom JVP)
+    equals central differences of jax.grad to 1e-8 (step 1e-5: truncation ~1e-10 x the third
+    derivative, rounding ~1e-11; measured 4e-10), is symmetric, and agrees with
+    forward-over-reverse Hessian-vector products and under vmap (to rounding, 1e-13), all
+    under jit. Also finite at the end s0 = 1."""
+    d = derivatives[case]
+    H = d["H"]
+    np.testing.assert_allclose(H, d["H_fd"], atol=1e-8)
+    np.testing.assert_allclose(H, H.T, atol=1e-13)
+    np.testing.assert_allclose(d["hvp"], H @ d["v"], atol=1e-13)
+    np.testing.assert_allclose(d["H_batched"][0], H, atol=1e-13)
+    assert np.all(np.isfinite(d["H_batched"]))  # incl. the end s0 = 1
+    assert np.max(np.abs(d["H_batched"][1] - H)) > 1e-3  # the batch is not one point repeated
+    assert np.max(np.abs(H - np.diag(np.diag(H)))) > 1e-3  # a coupled Hessian, not only I/w^2
+
+
+@pytest.mark.parametrize("case", DIFF_CASES, ids=[f"{n}-{r}" for n, r in DIFF_CASES])
+def test_parameter_derivatives_match_central_differences(case, derivatives):
+    """dE/d(theta, w, D, omega, a/Dy) and the mixed derivatives d(dE/dy)/d(param) (what
+    implicit differentiation of a minimum needs) equal central differences (step 1e-6; both
+    to 1e-8: truncation ~1e-12, rounding ~1e-10 x |E|; measured 5e-11). Parameters a scene
+    does not use have exactly zero derivatives (no tilt, no D for the doublet, no a/Dy in
+    2D)."""
+    d = derivatives[case]
+    for i, f in enumerate(PARAM_FIELDS):
+        fd = (d["E_shifted"][2 * i] - d["E_shifted"][2 * i + 1]) / (2 * P_STEP)
+        assert abs(float(getattr(d["dE_dp"], f)) - fd) < 1e-8, (f, getattr(d["dE_dp"], f), fd)
+        fd_mixed = (d["g_shifted"][2 * i] - d["g_shifted"][2 * i + 1]) / (2 * P_STEP)
+        np.testing.assert_allclose(getattr(d["d2E_dydp"], f), fd_mixed, atol=1e-8, err_msg=f)
+    if case[0] == "P2":
+        for f in ("D", "omega", "a_over_dy"):
+            assert float(getattr(d["dE_dp"], f)) == 0.0
+            assert not np.any(getattr(d["d2E_dydp"], f))
+    else:
+        assert all(float(getattr(d["dE_dp"], f)) != 0.0 for f in PARAM_FIELDS)

@@ -1,6 +1,13 @@
 """The batched minimiser (jaxhair.minimise) and the extrapolation in N (jaxhair.extrapolate):
 convergence to the analytic core at second order, agreement with the independent reference,
-end states, failure reporting, loop / vmap / jit agreement and compilation counts."""
+end states, failure reporting, loop / vmap / jit agreement and compilation counts.
+
+Compilation, not solving, is the cost of these tests (a few seconds per executable on 2 cores,
+milliseconds per solve). The default run therefore shares executables: the convergence solves
+of all scenes and meshes form one compiled program (module fixture), and the other tests use
+the batch shapes of a few cached ``minimise`` executables (P1 and P2 on ``SMALL``, batch 2).
+The heavier cross-checks are marked slow (``pytest -m slow``).
+"""
 
 from __future__ import annotations
 
@@ -18,9 +25,6 @@ from jaxhair import extrapolate as ex
 from jaxhair import minimise as mm
 from jaxhair.params import HairParams, Scene, make_params, wetting_angles
 
-# Heavy (minutes on 2 cores): run with `pytest -m slow`; kept out of the default CI run.
-pytestmark = pytest.mark.slow
-
 try:
     import reference_rod as ref
 except ImportError:  # pragma: no cover - run from the repository root
@@ -28,9 +32,12 @@ except ImportError:  # pragma: no cover - run from the repository root
 
 DEG = math.pi / 180.0
 NS = (16, 32, 64, 128)
-# Interior minima need no second-order test; tests that share (scene, mesh, options, batch
-# size) reuse one compiled executable, which keeps the suite's compile time down.
+# Interior minima need no second-order test (the convergence solves).
 INTERIOR = mm.SolverOptions(hessian_check="none")
+# The mesh of the default-run tests other than convergence: with batch 2 and default options,
+# one cached executable per state serves end states, failures, compile counts, batch shapes
+# and the coarse level of the extrapolation test.
+SMALL = dd.mesh(16)
 
 # scene -> points (theta [deg], w, D, omega [deg], a/Dy), each with one stable interior
 # equilibrium of the analytic core (P1+ and P1- for the tilted scene; Cassie map in 3D)
@@ -50,9 +57,10 @@ CONVERGENCE_CASES = {
         [(80.0, 2.0, 2.0, 0.0, 0.25), (70.0, 3.0, 2.0, 0.0, 0.25)],
     ),
 }
+DEFAULT_CASES = ("P1", "P1-tilt", "P2", "P1-3D")  # the issue's four; P2-3D runs with slow
 
-
-# starting contact heights near the stable equilibria (any start in their basin would do)
+# starting contact heights near the stable equilibria (any start in their basin would do);
+# also the starts of the Newton solve for the exact equilibria
 S0_START = {
     "P1": [0.29, 0.2],
     "P1-tilt": [0.23, 0.36],
@@ -63,85 +71,133 @@ S0_START = {
 
 
 def _params(scene, pts):
+    """Batched HairParams, every leaf of shape (len(pts),)."""
     a = np.array(pts, float)
-    return make_params(a[:, 0] * DEG, a[:, 1], a[:, 2], a[:, 3] * DEG, a[:, 4], scene=scene)
+    p = make_params(a[:, 0] * DEG, a[:, 1], a[:, 2], a[:, 3] * DEG, a[:, 4], scene=scene)
+    return jax.tree.map(lambda v: jnp.broadcast_to(v, (len(pts),)), p)
 
 
 def _order(errors, n_upper):
     return -float(np.polyfit(np.log(n_upper), np.log(np.abs(errors)), 1)[0])
 
 
-@partial(jax.jit, static_argnums=0)
-def _newton_step(scene, p, s0):
-    """One Newton step on theta_eq(s0) = theta (paper eq. young2DHair; the Cassie angle in
-    3D) of the analytic core; returns the new s0, the residual and the slope at the old one."""
+@partial(jax.jit, static_argnums=(0, 1))
+def _solve_levels(scenes, ns, params, s0):
+    """Discrete minima of every scene on every mesh N in ``ns``: one compiled program.
+
+    The plain vmapped driver (same iterates as the work queue, a smaller program) from
+    straight hairs at ``s0``. One program for 16 solves compiled in 35 s against 80 s for 16
+    separate executables (measured on this loaded 2-core machine)."""
+    out = []
+    for scene, p, s in zip(scenes, params, s0, strict=True):
+        per_mesh = []
+        for n in ns:
+            m = dd.mesh(n)
+            y0 = jax.vmap(lambda q, t, m=m, sc=scene: dd.initial_guess(sc, q, m, t))(p, s)
+            per_mesh.append(mm.minimise_batch(scene, p, m, y0, options=INTERIOR, queue=False))
+        out.append(per_mesh)
+    return out
+
+
+def _exact_one(scene, p, s0):
+    """Exact stable equilibrium of the analytic core next to ``s0``: Newton on theta_eq(s0) =
+    theta (paper eq. young2DHair; the Cassie angle in 3D), then its exact energy
+    (free_energy) and shape angles (shape_fixed_s0). Cheaper to compile than a full
+    ``equilibria`` scan; the tests check that it converged to a stable root on the branch of
+    the discrete minimum."""
     theta, _ = wetting_angles(scene, p)
-    val, slope = jax.jvp(lambda s: an.theta_eq(scene, p, s) - theta, (s0,), (jnp.ones_like(s0),))
-    return s0 - val / slope, val, slope
+
+    def residual(s):
+        return an.theta_eq(scene, p, s) - theta
+
+    def newton(_, s):
+        val, slope = jax.jvp(residual, (s,), (jnp.ones_like(s),))
+        return s - val / slope
+
+    s0 = jax.lax.fori_loop(0, 8, newton, s0)
+    val, slope = jax.jvp(residual, (s0,), (jnp.ones_like(s0),))
+    sh = an.shape_fixed_s0(scene, p, s0)
+    return {
+        "s0": s0,
+        "energy": an.free_energy(scene, p, s0),
+        "alpha": sh.alpha,
+        "psi_tip": sh.psi_tip,
+        "residual": val,
+        "slope": slope,
+    }
 
 
 @partial(jax.jit, static_argnums=0)
-def _exact_values(scene, p, s0):
-    sh = an.shape_fixed_s0(scene, p, s0)
-    return {"s0": s0, "energy": an.free_energy(scene, p, s0), "alpha": sh.alpha,
-            "psi_tip": sh.psi_tip}  # fmt: skip
+def _exact_all(scenes, params, s0):
+    """:func:`_exact_one` for every scene, one compiled program (~2.5x cheaper than four)."""
+    return [_exact_one(sc, p, s) for sc, p, s in zip(scenes, params, s0, strict=True)]
 
 
-def _exact(scene, p, s0_guess):
-    """Exact stable equilibrium of the analytic core next to ``s0_guess`` (Newton on the
-    equilibrium condition from the guess; cheaper to compile than a full ``equilibria``
-    scan), with its exact energy (free_energy) and shape angles (shape_fixed_s0)."""
-    s0 = jnp.asarray(s0_guess)
-    for _ in range(6):
-        s0, resid, slope = _newton_step(scene, p, s0)
-    assert np.all(np.abs(np.asarray(resid)) < 1e-12), resid
-    assert np.all(np.asarray(slope) > 0), "a stable equilibrium (eq. stabilityYoung)"
-    assert np.all(np.abs(np.asarray(s0) - s0_guess) < 1e-3), "the branch of the guess"
-    return {k: np.asarray(v) for k, v in _exact_values(scene, p, s0).items()}
+def _convergence_run(names):
+    """{name: (levels coarse to fine, exact values)} for the named CONVERGENCE_CASES."""
+    scenes = tuple(CONVERGENCE_CASES[n][0] for n in names)
+    params = [_params(*CONVERGENCE_CASES[n]) for n in names]
+    s0 = [jnp.asarray(S0_START[n]) for n in names]
+    levels = _solve_levels(scenes, NS, params, s0)
+    exact = _exact_all(scenes, params, s0)
+    return {
+        n: (levels[i], {k: np.asarray(v) for k, v in exact[i].items()}) for i, n in enumerate(names)
+    }
 
 
-@pytest.mark.parametrize(
-    "name",
-    [n if n != "P2-3D" else pytest.param(n, marks=pytest.mark.slow) for n in CONVERGENCE_CASES],
-)
-def test_second_order_convergence_to_analytic_core(name):
+@pytest.fixture(scope="module")
+def convergence():
+    """The default-run convergence solves and exact values (computed once per module)."""
+    return _convergence_run(DEFAULT_CASES)
+
+
+def _check_convergence(name, results, exact):
     """Energy, s0, alpha and psi_tip of the discrete minimum converge to the exact solution
-    (jaxhair.analytic.equilibria) at observed order 2 +- 0.3 over N = 16..128 (least-squares
-    slope against h ~ 1/n_upper; measured 2.00 to three digits). The solver tolerance (|g| <
-    1e-9, i.e. ~1e-8 in y) is far below the N = 128 errors (~1e-6). The 3D doublet runs with
-    the slow tests (the 3D mapping is covered by the singlet in the default run)."""
+    of the analytic core at observed order 2 +- 0.3: the least-squares slope of log|error|
+    against log(1/n_upper) over all of N = 16, 32, 64, 128 (n_upper = N - 1; measured 2.00 to
+    three digits, so 0.3 leaves room only for a different order, not for noise). The solver
+    tolerance (|g| < 1e-9, i.e. ~1e-8 in y) is far below the N = 128 errors (~1e-6)."""
     scene, pts = CONVERGENCE_CASES[name]
-    p = _params(scene, pts)
-    pb = jax.tree.map(lambda a: jnp.broadcast_to(a, (len(pts),)), p)
-    results = []
-    for n in NS:
-        m = dd.mesh(n)
-        # the plain vmapped solver: same minimiser, cheaper to compile than the work queue
-        solve = jax.jit(
-            jax.vmap(lambda q, s, m=m: mm.minimise_point(scene, q, m, s0=s, options=INTERIOR))
-        )
-        r = solve(pb, jnp.asarray(S0_START[name]))
+    interior = mm.STATE_P1 if scene.state == "P1" else mm.STATE_P2
+    for r in results:
         assert np.all(np.asarray(r.converged)), mm.summary(r)
-        assert np.all(np.asarray(r.state) == (mm.STATE_P1 if scene.state == "P1" else mm.STATE_P2))
-        results.append(r)
-    exact = _exact(scene, p, np.asarray(results[-1].s0))
-    errs = {f: [np.asarray(getattr(r, f)) - exact[f] for r in results] for f in exact}
+        assert np.all(np.asarray(r.state) == interior), mm.summary(r)
+    # the exact root: converged (theta_eq within rounding of theta), stable (eq.
+    # stabilityYoung: d theta_eq/d s0 > 0) and on the branch the minimiser found
+    assert np.all(np.abs(exact["residual"]) < 1e-12), exact["residual"]
+    assert np.all(exact["slope"] > 0), exact["slope"]
+    assert np.all(np.abs(exact["s0"] - np.asarray(results[-1].s0)) < 1e-3)
     n_upper = np.array(NS) - 1
-    for f, e in errs.items():
-        e = np.array(e)  # (levels, points)
+    for f in ("energy", "s0", "alpha", "psi_tip"):
+        e = np.array([np.asarray(getattr(r, f)) for r in results]) - exact[f]  # (levels, pts)
         if f == "alpha" and scene.state == "P2":  # alpha = pi/2 for the doublet (both codes)
             assert np.max(np.abs(e)) < 1e-14
             continue
         for j in range(e.shape[1]):
             order = _order(e[:, j], n_upper)
             assert abs(order - 2.0) < 0.3, (name, f, pts[j], order, e[:, j])
-        assert np.max(np.abs(e[-1])) < 1e-4  # and the N = 128 error is small in absolute terms
+        # and small in absolute terms at N = 128 (measured <= 1.3e-5 for s0, the largest)
+        assert np.max(np.abs(e[-1])) < 1e-4, (name, f, e[-1])
+
+
+@pytest.mark.parametrize("name", DEFAULT_CASES)
+def test_second_order_convergence_to_analytic_core(name, convergence):
+    """P1, P1 with tilt (P1+ and P1-), P2 and the 3D mapping (see :func:`_check_convergence`)."""
+    _check_convergence(name, *convergence[name])
+
+
+@pytest.mark.slow
+def test_second_order_convergence_3d_doublet():
+    """The 3D doublet (the 3D mapping is covered by the singlet in the default run)."""
+    _check_convergence("P2-3D", *_convergence_run(("P2-3D",))["P2-3D"])
 
 
 def test_loop_vmap_jit_and_queue_agree():
     """The same points through (a) a Python loop of the jitted single-point solver, (b) its
     vmap under jit, (c) the work-queue batch driver (2 slots, so points are refilled) give
-    the same minimisers: identical iterates up to rounding-order differences in fusion."""
+    the same minimisers: identical iterates up to rounding-order differences in fusion
+    (energies to 1e-12, s0 to 1e-8 ~ |g| / curvature), the same evaluation counts for (a)
+    and (b), and the same state labels."""
     scene = Scene("P1")
     m = dd.mesh(24)
     th = np.array([95.0, 80.0, 110.0, 65.0, 100.0]) * DEG
@@ -153,30 +209,206 @@ def test_loop_vmap_jit_and_queue_agree():
     vmapped = jax.jit(jax.vmap(lambda q: mm.minimise_point(scene, q, m)))(pb)
     queued = mm.minimise(scene, p, m, options=mm.SolverOptions(slots=2, chunk=3))
     for i in range(5):
+        assert bool(looped[i].converged), mm.summary(looped[i])
         for res in (vmapped, queued):
             assert int(res.state[i]) == int(looped[i].state)
             assert abs(float(res.energy[i]) - float(looped[i].energy)) < 1e-12
             assert abs(float(res.s0[i]) - float(looped[i].s0)) < 1e-8
         assert int(vmapped.evaluations[i]) == int(looped[i].evaluations)
     assert np.all(np.asarray(queued.grad_norm) <= 1e-9)
+    # the loop covers interior and end states alike
+    assert {mm.state_name(int(s)) for s in queued.state} >= {"P1", "F"}
 
 
 def test_compiles_once_per_scene_mesh_and_batch_size():
     """New parameter values of the same batch size reuse the compiled executable (trace
-    counter in the jitted core); a new batch size or scene compiles once more."""
+    counter in the jitted core); a new batch size compiles once more, and only once."""
     scene = Scene("P1")
-    m = dd.mesh(16)
     p = lambda th: make_params(np.array(th) * DEG, 1.5, 2.0)  # noqa: E731
-    mm.minimise(scene, p([95.0, 100.0]), m)
+    mm.minimise(scene, p([95.0, 100.0]), SMALL)
     n0 = mm.TRACE_COUNT["minimise"]
-    r = mm.minimise(scene, p([85.0, 120.0]), m, s0=0.3)
+    r = mm.minimise(scene, p([85.0, 120.0]), SMALL, s0=0.3)
     assert mm.TRACE_COUNT["minimise"] == n0 and float(r.compile_time) == 0.0
-    r = mm.minimise(scene, p([85.0, 90.0, 120.0]), m)
+    r = mm.minimise(scene, p([85.0, 90.0, 120.0]), SMALL)
     assert mm.TRACE_COUNT["minimise"] == n0 + 1 and float(r.compile_time) > 0.0
-    mm.minimise(scene, p([70.0, 90.0, 100.0]), m)
-    assert mm.TRACE_COUNT["minimise"] == n0 + 1
+    r = mm.minimise(scene, p([70.0, 90.0, 100.0]), SMALL, s0=np.array([0.2, 0.5, 0.8]))
+    assert mm.TRACE_COUNT["minimise"] == n0 + 1 and float(r.compile_time) == 0.0
+    assert np.all(np.asarray(r.converged))
 
 
+# state -> (points (theta [deg], w, starting s0), expected end states); D = 2
+END_CASES = {
+    # hydrophobic and stiff: back to F; hydrophilic and floppy: s0 -> 0 (collapse)
+    "P1": ([(110.0, 1.0, 0.9), (62.0, 2.4, 0.5)], [mm.STATE_F, mm.STATE_C]),
+    # the doublet unzips below 90 deg; hydrophobic and stiff: F
+    "P2": ([(80.0, 1.5, 0.5), (115.0, 0.5, 0.9)], [mm.STATE_U, mm.STATE_F]),
+}
+
+
+def _batch2(theta_deg, w, D=2.0):
+    """HairParams with every leaf of shape (2,) (the shared executables' batch)."""
+    p = make_params(np.asarray(theta_deg) * DEG, w, D)
+    return jax.tree.map(lambda a: jnp.broadcast_to(jnp.asarray(a, float), (2,)), p)
+
+
+@partial(jax.jit, static_argnums=(0, 1))
+def _second_order_tests(scene, mesh, params, y):
+    """(exact Schur-complement test, Cholesky of the full Hessian) at every point: the two
+    second-order tests of ``SolverOptions.hessian_check`` ("ends" and "all")."""
+
+    def one(p, yy):
+        return (
+            mm._second_order(scene, mesh, p, yy, "ends")[1],
+            mm._second_order(scene, mesh, p, yy, "all")[1],
+        )
+
+    return jax.vmap(one)(params, y)
+
+
+@pytest.mark.parametrize("state", ["P1", "P2"])
+def test_end_states_are_detected(state):
+    """s0 = 1 is reported as F, s0 = 0 as C (P1) or U (P2): reached at finite zeta in few
+    iterations (not iterated towards forever), exactly at the end (s0 within 1e-12), and
+    certified as minima by the exact Schur-complement test, which agrees with Cholesky of the
+    full Hessian there."""
+    scene = Scene(state)
+    pts, expect = END_CASES[state]
+    a = np.array(pts)
+    p = _batch2(a[:, 0], a[:, 1])
+    r = mm.minimise(scene, p, SMALL, s0=a[:, 2])
+    assert list(np.asarray(r.state)) == expect, mm.summary(r)
+    assert np.all(np.asarray(r.converged)) and np.all(np.asarray(r.stable))
+    s0 = np.asarray(r.s0)
+    assert np.all(np.minimum(s0, 1.0 - s0) < 1e-12), s0
+    assert np.all(np.asarray(r.iterations) < 80)
+    schur, chol = _second_order_tests(scene, SMALL, p, r.y)
+    assert np.all(np.asarray(schur)) and np.all(np.asarray(chol))
+
+
+def test_unstable_end_is_not_reported_as_equilibrium():
+    """Starting exactly at F (always stationary) with theta < 90 deg, where F is unstable: the
+    gradient vanishes, but the second-order test fails, so no state is reported (and F at
+    theta > 90 deg is). The Cholesky test of the full Hessian gives the same verdicts."""
+    scene = Scene("P1")
+    p = _batch2([80.0, 100.0], 1.0)
+    r = mm.minimise(scene, p, SMALL, s0=1.0)
+    assert list(np.asarray(r.failure)) == [mm.NOT_MINIMUM, mm.OK]
+    assert list(np.asarray(r.state)) == [mm.STATE_NONE, mm.STATE_F]
+    assert list(np.asarray(r.converged)) == [False, True]
+    assert float(r.grad_norm[0]) <= 1e-9  # stationary: only the second-order test rejects it
+    schur, chol = _second_order_tests(scene, SMALL, p, r.y)
+    assert list(np.asarray(schur)) == list(np.asarray(chol)) == [False, True]
+
+
+def test_failures_are_flagged_not_raised():
+    """Non-finite parameters, an exhausted iteration budget and overlapping doublet tips give
+    failure codes (no exception inside jit), converged = False and no state, next to a
+    healthy point of the same batch; every code has a readable reason."""
+    scene = Scene("P1")
+    p = _batch2([95.0, 95.0], 1.5)
+    p = HairParams(p.theta.at[0].set(jnp.nan), p.w, p.D, p.omega, p.a_over_dy)
+    r = mm.minimise(scene, p, SMALL)
+    assert list(np.asarray(r.failure)) == [mm.NONFINITE, mm.OK]
+    assert list(np.asarray(r.state)) == [mm.STATE_NONE, mm.STATE_P1]
+    r = mm.minimise(scene, p, SMALL, options=mm.SolverOptions(max_iter=3))
+    assert int(r.failure[1]) == mm.MAX_ITER
+    assert not bool(r.converged[1]) and int(r.state[1]) == mm.STATE_NONE
+    # D = 1: x_tip = 0.67 > D/2, the doublet tips overlap; D = 2: a valid doublet
+    p2 = _batch2([100.0, 100.0], 2.0, np.array([1.0, 2.0]))
+    r = mm.minimise(Scene("P2"), p2, SMALL, s0=0.3)
+    assert list(np.asarray(r.failure)) == [mm.HAIRS_TOUCH, mm.OK]
+    assert int(r.state[0]) == mm.STATE_NONE and bool(r.converged[1])
+    for code in range(8):
+        assert mm.failure_reason(code) and "unknown" not in mm.failure_reason(code)
+    assert "unknown" in mm.failure_reason(99)
+    assert [mm.state_name(c) for c in range(6)] == ["none", "P1", "P2", "F", "C", "U"]
+
+
+def test_batch_shape_and_summary():
+    """Batch shapes are kept in every field; summary counts states on the host."""
+    scene = Scene("P1")
+    th = np.array([[95.0], [110.0]]) * DEG  # batch shape (2, 1)
+    r = mm.minimise(scene, make_params(th, 1.5, 2.0), SMALL)
+    assert r.energy.shape == (2, 1) and r.psi.shape == (2, 1, 17) and r.y.shape == (2, 1, 17)
+    assert np.all(np.asarray(r.converged))
+    assert mm.summary(r) == "2 points: 1 P1, 1 F"
+    assert float(r.wall_time) > 0.0
+
+
+def test_richardson_is_exact_for_even_polynomials():
+    """Neville extrapolation in h^2 reproduces a + b h^2 + c h^4 exactly from three levels and
+    a + b h^2 from two, for non-nested mesh ratios."""
+    h = np.array([1 / 15, 1 / 31, 1 / 63])
+    vals = 0.3 + 2.0 * h**2 - 5.0 * h**4
+    assert float(ex.richardson(vals, h)) == pytest.approx(0.3, abs=1e-15)
+    assert float(ex.richardson(0.3 + 2.0 * h[1:] ** 2, h[1:])) == pytest.approx(0.3, abs=1e-15)
+
+
+def test_extrapolation_gains_accuracy_and_estimates_error(convergence):
+    """Two levels (N = 16, 32) cut the energy error against the exact solution (the analytic
+    core, from the convergence fixture) by more than 100x (measured 1000-3000x). The error
+    estimate of the unextrapolated value, |R_2 - R_1|, is within 1% of its true error (it
+    misses only the O(h^4) remainder; measured 0.03-0.1%); that of the extrapolated value is
+    an upper bound, for the energy, s0 and psi_tip (measured 10^3-10^5 x the true error:
+    conservative, as the extrapolate module says). Each result carries its run time, its
+    compile time and the result of every level."""
+    scene, pts = CONVERGENCE_CASES["P1"]
+    p = _params(scene, pts)
+    exact = convergence["P1"][1]
+    kw = dict(s0=np.array(S0_START["P1"]))  # default options: level N = 16 shares SMALL's
+    plain = ex.solve(scene, p, 32, levels=2, extrapolate=False, **kw)
+    two = ex.solve(scene, p, 32, levels=2, **kw)
+    e_plain = np.abs(np.asarray(plain.energy) - exact["energy"])
+    e_two = np.abs(np.asarray(two.energy) - exact["energy"])
+    assert np.all(e_two < e_plain / 100)
+    np.testing.assert_allclose(np.asarray(plain.energy_error), e_plain, rtol=0.01)
+    assert np.all(np.asarray(two.energy_error) >= e_two)
+    for f in ("s0", "psi_tip"):
+        e_f = np.abs(np.asarray(getattr(two, f)) - exact[f])
+        assert np.all(np.asarray(getattr(two, f + "_error")) >= e_f), f
+    assert two.n_segments == (16, 32) and len(two.levels) == 2
+    assert np.all(np.asarray(two.converged)) and np.all(np.asarray(two.state) == mm.STATE_P1)
+    assert two.wall_time > 0.0 and two.compile_time >= 0.0
+    assert all(float(lv.wall_time) > 0.0 for lv in two.levels)
+
+
+# ---------------------------------------------------------------- slow cross-checks
+
+
+@pytest.mark.slow
+def test_three_level_extrapolation(convergence):
+    """Three levels (N = 8, 16, 32) are more accurate than two, and their error estimate
+    still bounds the true error."""
+    scene, pts = CONVERGENCE_CASES["P1"]
+    p = _params(scene, pts)
+    exact = convergence["P1"][1]
+    kw = dict(s0=np.array(S0_START["P1"]))
+    two = ex.solve(scene, p, 32, levels=2, **kw)
+    three = ex.solve(scene, p, 32, levels=3, **kw)
+    e_two = np.abs(np.asarray(two.energy) - exact["energy"])
+    e_three = np.abs(np.asarray(three.energy) - exact["energy"])
+    assert np.all(e_three < e_two)
+    assert np.all(np.asarray(three.energy_error) >= e_three)
+    assert three.n_segments == (8, 16, 32)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("state", ["P1", "P2"])
+def test_hessian_check_all_option(state):
+    """``hessian_check="all"`` (Cholesky inside the solver) gives the verdicts of the default
+    "ends" test: end states certified, the unstable F at theta < 90 deg rejected."""
+    scene = Scene(state)
+    pts, expect = END_CASES[state]
+    a = np.array(pts)
+    opts = mm.SolverOptions(hessian_check="all")
+    r = mm.minimise(scene, _batch2(a[:, 0], a[:, 1]), SMALL, s0=a[:, 2], options=opts)
+    assert list(np.asarray(r.state)) == expect and np.all(np.asarray(r.stable))
+    if state == "P1":
+        r = mm.minimise(scene, _batch2([80.0, 100.0], 1.0), SMALL, s0=1.0, options=opts)
+        assert list(np.asarray(r.failure)) == [mm.NOT_MINIMUM, mm.OK]
+
+
+@pytest.mark.slow
 def test_matches_reference_free_s0_minimisation():
     """Against the independent numpy/scipy reference on the same discretisation (n/2 segments
     each side of s0, trapezoid rule), minimising over s0 too: energies agree to 1e-11 and s0 to
@@ -194,6 +426,7 @@ def test_matches_reference_free_s0_minimisation():
         assert abs(float(ours.psi_tip) - rsol["psi_tip"]) < 1e-7
 
 
+@pytest.mark.slow
 def test_lower_segments_are_exact():
     """The lower segments only enter the bending term, so the minimum does not depend on how
     many there are: n_lower = 1 and n_lower = 4 give the same energy, s0 and tip angle."""
@@ -208,80 +441,7 @@ def test_lower_segments_are_exact():
     np.testing.assert_allclose(np.diff(lower, 2, axis=1), 0.0, atol=1e-9)
 
 
-@pytest.mark.parametrize(
-    "state, theta, w, s0, expect",
-    [
-        ("P1", 110.0, 1.0, 0.9, mm.STATE_F),  # hydrophobic, stiff: back to F
-        ("P1", 62.0, 2.4, 0.5, mm.STATE_C),  # hydrophilic, floppy: s0 -> 0
-        ("P2", 80.0, 1.5, 0.5, mm.STATE_U),  # doublet below 90 deg unzips
-        ("P2", 115.0, 0.5, 0.9, mm.STATE_F),
-    ],
-)
-def test_end_states_are_detected(state, theta, w, s0, expect):
-    """s0 = 1 is reported as F, s0 = 0 as C (P1) or U (P2): reached at finite zeta in few
-    iterations (not iterated towards forever), exactly at the end (s0 within 1e-12), and
-    certified as minima by the exact Schur-complement test, which agrees with Cholesky of the
-    full Hessian."""
-    scene = Scene(state)
-    p = make_params(theta * DEG, w, 2.0)
-    r = mm.minimise(scene, p, dd.mesh(32), s0=s0)
-    assert int(r.state) == expect, mm.summary(r)
-    assert bool(r.converged) and bool(r.stable)
-    assert min(float(r.s0), 1.0 - float(r.s0)) < 1e-12
-    assert int(r.iterations) < 80
-    full = mm.minimise(scene, p, dd.mesh(32), s0=s0, options=mm.SolverOptions(hessian_check="all"))
-    assert int(full.state) == expect and bool(full.stable)
-
-
-def test_unstable_end_is_not_reported_as_equilibrium():
-    """Starting exactly at F (always stationary) with theta < 90 deg, where F is unstable: the
-    gradient vanishes, but the second-order test fails, so no state is reported."""
-    scene = Scene("P1")
-    for check in ("ends", "all"):
-        r = mm.minimise(
-            scene,
-            make_params(np.array([80.0, 100.0]) * DEG, 1.0, 2.0),
-            dd.mesh(16),
-            s0=1.0,
-            options=mm.SolverOptions(hessian_check=check),
-        )
-        assert list(np.asarray(r.failure)) == [mm.NOT_MINIMUM, mm.OK]
-        assert list(np.asarray(r.state)) == [mm.STATE_NONE, mm.STATE_F]
-        assert list(np.asarray(r.converged)) == [False, True]
-
-
-def test_failures_are_flagged_not_raised():
-    """Non-finite parameters, an exhausted iteration budget and overlapping doublet tips give
-    failure codes (no exception inside jit), converged = False and no state; every code has a
-    readable reason."""
-    scene = Scene("P1")
-    p = make_params(np.array([95.0, 95.0]) * DEG, 1.5, 2.0)
-    p = HairParams(p.theta.at[0].set(jnp.nan), p.w, p.D, p.omega, p.a_over_dy)
-    r = mm.minimise(scene, p, dd.mesh(16))
-    assert int(r.failure[0]) == mm.NONFINITE and int(r.failure[1]) == mm.OK
-    r = mm.minimise(scene, p, dd.mesh(16), options=mm.SolverOptions(max_iter=3))
-    assert int(r.failure[1]) == mm.MAX_ITER
-    assert not bool(r.converged[1]) and int(r.state[1]) == mm.STATE_NONE
-    p2 = make_params(100 * DEG, 2.0, 1.0)  # x_tip = 0.67 > D/2: the doublet tips overlap
-    r = mm.minimise(Scene("P2"), p2, dd.mesh(16), s0=0.3)
-    assert int(r.failure) == mm.HAIRS_TOUCH and int(r.state) == mm.STATE_NONE
-    for code in range(8):
-        assert mm.failure_reason(code) and "unknown" not in mm.failure_reason(code)
-    assert "unknown" in mm.failure_reason(99)
-    assert [mm.state_name(c) for c in range(6)] == ["none", "P1", "P2", "F", "C", "U"]
-
-
-def test_batch_shape_and_summary():
-    """Arbitrary batch shapes are kept in every field; summary counts states on the host."""
-    scene = Scene("P1")
-    th = np.array([[95.0, 110.0, 62.0], [80.0, 100.0, 90.0]]) * DEG
-    r = mm.minimise(scene, make_params(th, 1.5, 2.0), dd.mesh(16))
-    assert r.energy.shape == (2, 3) and r.psi.shape == (2, 3, 17) and r.y.shape == (2, 3, 17)
-    assert np.all(np.asarray(r.converged))
-    assert mm.summary(r).startswith("6 points:")
-    assert float(r.wall_time) > 0.0
-
-
+@pytest.mark.slow
 def test_warm_start_from_analytic_profile():
     """A start from the exact fixed-s0 profile (analytic.psi_profile at the s0 of the minimum)
     converges to the same minimum as the straight start, with fewer evaluations."""
@@ -295,38 +455,3 @@ def test_warm_start_from_analytic_profile():
     assert bool(warm.converged) and bool(cold.converged)
     assert abs(float(warm.energy) - float(cold.energy)) < 1e-12
     assert int(warm.evaluations) < int(cold.evaluations)
-
-
-def test_richardson_is_exact_for_even_polynomials():
-    """Neville extrapolation in h^2 reproduces a + b h^2 + c h^4 exactly from three levels and
-    a + b h^2 from two, for non-nested mesh ratios."""
-    h = np.array([1 / 15, 1 / 31, 1 / 63])
-    vals = 0.3 + 2.0 * h**2 - 5.0 * h**4
-    assert float(ex.richardson(vals, h)) == pytest.approx(0.3, abs=1e-15)
-    assert float(ex.richardson(0.3 + 2.0 * h[1:] ** 2, h[1:])) == pytest.approx(0.3, abs=1e-15)
-
-
-def test_extrapolation_gains_accuracy_and_estimates_error():
-    """Two levels (N = 16, 32) cut the energy error against the exact solution by more than
-    100x; three levels by more still. The error estimate of the unextrapolated value is within
-    20% of its true error; that of an extrapolated value is an upper bound. Each result
-    carries its run time."""
-    scene, pts = CONVERGENCE_CASES["P1"]
-    p = _params(scene, pts)
-    kw = dict(s0=np.array(S0_START["P1"]), options=INTERIOR)
-    plain = ex.solve(scene, p, 32, levels=2, extrapolate=False, **kw)
-    two = ex.solve(scene, p, 32, levels=2, **kw)
-    three = ex.solve(scene, p, 32, levels=3, **kw)
-    exact = _exact(scene, p, np.asarray(three.s0))
-    e_plain = np.abs(np.asarray(plain.energy) - exact["energy"])
-    e_two = np.abs(np.asarray(two.energy) - exact["energy"])
-    e_three = np.abs(np.asarray(three.energy) - exact["energy"])
-    assert np.all(e_two < e_plain / 100) and np.all(e_three < e_two)
-    np.testing.assert_allclose(np.asarray(plain.energy_error), e_plain, rtol=0.2)
-    assert np.all(np.asarray(two.energy_error) >= e_two)
-    assert np.all(np.asarray(three.energy_error) >= e_three)
-    for f in ("s0", "psi_tip"):
-        e_f = np.abs(np.asarray(getattr(two, f)) - exact[f])
-        assert np.all(np.asarray(getattr(two, f + "_error")) >= e_f)
-    assert two.n_segments == (16, 32) and three.n_segments == (8, 16, 32)
-    assert np.all(np.asarray(two.converged)) and two.wall_time > 0.0
