@@ -63,9 +63,17 @@ for name, kw in runs.items():
         f"below for w in [w/3.3, 3.3 w]: {below}; s0 = 0 point of boundaries.depinning_curve: "
         f"{deg(v['depinning_curve_theta_at_s0_0']):.4f} deg"
         + ("" if closed is None else f"; equals eq. cusp: {closed}")
-        + f"; min hair distance {v['min_hair_distance']:.4f} L); discrete check: "
-        f"{v['discrete_check']}"
+        + f"; min hair distance {v['min_hair_distance']:.4f} L)"
     )
+    if "discrete_s0" in v:
+        print(
+            f"   discrete solve at theta_Y = {deg(v['discrete_theta_y']):.2f} deg (0.5 deg above "
+            f"the cusp in the shape angle; minimise N = {v['discrete_N']} + Hessian): "
+            f"{v['discrete_state']}, s0 = {v['discrete_s0']:.5f} (analytic "
+            f"{v['discrete_s0_analytic']:.5f}, equilibrium angle shift "
+            f"{deg(v['discrete_theta_shift']):.3f} deg), pinned {v['discrete_pinned']}, "
+            f"smallest Hessian eigenvalue {v['discrete_eig_min']:.3g}, ok {v['discrete_ok']}"
+        )
     if r.three_d and deg(r.theta_cusp) < 1.0:
         print(
             "   -> in 3D with strong negative tilt the cusp reaches theta_Y ~ 0: the model holds "

@@ -82,7 +82,15 @@ print(
     f"   min hair-to-hair distance {v['min_hair_distance']:.4f} L, tip above contact: "
     f"{v['tip_above_contact']}"
 )
-print(f"   verified: {res.verified}; discrete check: {v['discrete_check']}")
+print(
+    f"fresh discrete solve (jaxhair.minimise, N = {v['discrete_N']}, + Hessian of "
+    f"jaxhair.implicit): {v['discrete_state']}, converged {v['discrete_converged']}, "
+    f"s0 = {v['discrete_s0']:.5f} (|error| {v['discrete_s0_error']:.1e}, equilibrium angle "
+    f"shift {deg(v['discrete_theta_shift']):.1e} deg), pinned "
+    f"{v['discrete_pinned']}, smallest Hessian eigenvalue {v['discrete_eig_min']:.3g}, "
+    f"d theta_eq/d s0 = {v['discrete_dtheta_eq_ds0']:.4f}, fold flag {v['discrete_near_fold']}"
+)
+print(f"   verified: {res.verified}")
 
 # ---- figure: the path on the phase diagram of the final design, and the histories
 data = phase_boundaries("P1", D=res.D, omega_deg=deg(res.omega), w_max=4.0, n=50)

@@ -41,12 +41,17 @@ SHAPE_NOT_FINITE = 4
 # Not a failure: the root is usable, but the shape equations hold only to ``Shape.residual``
 # (m within ~1e-12 of 1, where float64 resolves 1 - m only to a few parts in 1e4).
 SHAPE_IMPRECISE = 8
+# P1 only: the tip does not stay short of the next hair, D - int_{s0}^1 sin(psi) ds <= 0 (the P1
+# condition fixes only D cos(alpha), so a root can put the tip at or beyond the contact point's
+# vertical: the interface would have to run backwards or through the neighbour).
+SHAPE_CLEARANCE = 16
 
 _SHAPE_REASONS = {
     SHAPE_NO_ROOT: "no physical root of the shape equations (hairs overlap or D too small)",
     SHAPE_SATURATED: "elliptic parameter m within rounding of 1 (w (1 - s0) too large)",
     SHAPE_NOT_FINITE: "non-finite value in the shape solution",
     SHAPE_IMPRECISE: "imprecise: shape equations hold only to Shape.residual (m next to 1)",
+    SHAPE_CLEARANCE: "P1 tip at or beyond the next hair (D - int_s0^1 sin psi ds <= 0)",
 }
 
 # y = log(1 - m) is scanned on this many points, then refined by multisection rounds.
@@ -142,6 +147,13 @@ def _solve_shape(state, s0, w, D, omega) -> _Solution:
         | jnp.where(saturated, SHAPE_SATURATED, 0)
         | jnp.where(finite, 0, SHAPE_NOT_FINITE)
     )
+    if state == "P1":
+        # horizontal clearance Lambda_x = D - (x(1) - x(s0)), closed form as in _geometry
+        sol = _Solution(Shape(jnp.sqrt(m), alpha, psi0, psi_tip, True, 0, 0.0), m, sn, cn, dn)
+        clear = D - _upper_dx(sol, s0, w)
+        # not a physical root either: the NO_ROOT bit too ("hairs overlap"), CLEARANCE says why
+        blocked = SHAPE_NO_ROOT | SHAPE_CLEARANCE
+        reason = reason | jnp.where(found & ~saturated & ~(clear > 0), blocked, 0)
     ok = reason == 0
     reason = reason | jnp.where(ok & (root.residual > 1e-8), SHAPE_IMPRECISE, 0)
     shape = Shape(jnp.sqrt(m), alpha, psi0, psi_tip, ok, reason, root.residual)
@@ -223,6 +235,16 @@ class Geometry(NamedTuple):
     z_s0: jax.Array
     x_tip: jax.Array
     z_tip: jax.Array
+
+
+def _upper_dx(sol: _Solution, s0, w):
+    """x(1) - x(s0) = int_{s0}^1 sin psi ds of the upper elastica (closed form of _geometry)."""
+    sh = sol.shape
+    kp = jnp.sqrt(1.0 - sol.m)
+    chi0 = jnp.arctan2(sol.cn, kp * sol.sn)
+    c_int = (1.0 - s0) - (2.0 / w) * (ellipe(sol.m) - ellipeinc(chi0, sol.m))
+    s_int = 2.0 * sh.k * kp * sol.sn / (sol.dn * w)
+    return jnp.sin(sh.alpha) * c_int - jnp.cos(sh.alpha) * s_int
 
 
 def _geometry(sol: _Solution, s0, w, omega):

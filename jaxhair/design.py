@@ -30,8 +30,9 @@ Sensitivities
   (P1 -> F), s0 -> 0 collapse, depinning, cusp and U -> C; ``singular`` where the IFT denominator
   of the boundary's own root vanishes.
 
-Design problems (each result carries a fresh analytic forward verification; the check against the
-discrete minimiser + Hessian is pending)
+Design problems (each result carries a fresh forward verification at the optimum: analytic
+equilibria and sweep verdicts, and a discrete solve, jaxhair.minimise at N = 128 + the Hessian of
+jaxhair.implicit)
 -----------------------------------------------------------------------------------------------
 * :func:`p1_window` -- at a design (w, D, omega) and material theta_Y: the lower and upper Young
   angles of the P1 metastability window around theta_Y, the signed soft-min margin, the energy
@@ -54,7 +55,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from jaxhair import analytic, boundaries, sweep
+from jaxhair import analytic, boundaries, discrete, implicit, minimise, sweep
 from jaxhair.closed_forms import (
     anti_cassie_angle,
     cassie_angle,
@@ -104,8 +105,14 @@ def _tscene(state="P1"):
 
 
 def _shape(state, s0, w, D, omega):
+    """The fixed-s0 shape, with SHAPE_CLEARANCE (tip at or past the next hair) not counted as a
+    failure: the designs compute the clearance themselves and constrain it (a penalty), so the
+    objectives must stay finite and smooth across clearance = 0; verifications use the
+    unmodified analytic core, which rejects such shapes."""
     p = HairParams(theta=jnp.zeros_like(w), w=w, D=D, omega=omega)
-    return analytic.shape_fixed_s0(_tscene(state), p, s0)
+    sh = analytic.shape_fixed_s0(_tscene(state), p, s0)
+    clear_only = sh.reason == (analytic.SHAPE_NO_ROOT | analytic.SHAPE_CLEARANCE)
+    return sh._replace(ok=sh.ok | clear_only, reason=jnp.where(clear_only, 0, sh.reason))
 
 
 def _shape_angle(three_d, theta_y, a):
@@ -871,6 +878,67 @@ def _stable_pinned(three_d, theta, w, D, omega, a):
     return np.asarray(eq.s0)[good]
 
 
+_DISCRETE_N = 128  # segments of the verification mesh (O(h^2) errors, see below)
+# accepted discretisation shift of the equilibrium, in the shape angle: |d theta_eq/d s0| x
+# |s0_discrete - s0_analytic| [rad]. Half the 0.5 deg offset from the cusp at which the cusp
+# designs are checked, so the discrete P1 is on the same side of the boundary; measured
+# 1e-5 - 1.2e-3 rad at N = 128 (4x less than at N = 64; largest for floppy, strongly tilted
+# hairs: 2D w = 3.4, omega = -27 deg: 1.0e-3; 3D w = 12.2, omega = -26.6 deg: 1.2e-3).
+_DISCRETE_THETA_TOL = 0.25 * DEG
+_DISCRETE_OPTIONS = minimise.SolverOptions(hessian_check="none")  # Hessian checked below
+
+
+@partial(jax.jit, static_argnums=(0, 1))
+def _discrete_solve(scene, mesh, params, s_ref):
+    """Start from the analytic shape at s_ref, minimise_point, implicit.solution: one executable
+    (one compilation per scene)."""
+
+    def psi_fn(s):
+        return analytic.psi_profile(scene, params, s_ref, s)
+
+    y0 = discrete.initial_guess(scene, params, mesh, s_ref, psi_fn=psi_fn)
+    return implicit.minimise_differentiable(scene, params, mesh, y0, options=_DISCRETE_OPTIONS)
+
+
+def _discrete_check(three_d, theta_y, w, D, omega, a, s_ref):
+    """Fresh discrete forward solve at a design point: jaxhair.minimise.minimise_point (N = 128,
+    started from the analytic shape at ``s_ref``), then the dense Hessian of
+    jaxhair.implicit.solution (one jitted call of jaxhair.implicit.minimise_differentiable). The
+    check passes when the minimiser converged to an interior P1 with pinned tip, the Hessian is
+    positive definite (smallest eigenvalue > 0: a strict local minimum, not just stationary), no
+    fold flag is raised, and s0 agrees with the analytic equilibrium ``s_ref`` up to a shift
+    of the equilibrium angle |d theta_eq/d s0| |s0 - s_ref| < ``_DISCRETE_THETA_TOL`` (s0 itself
+    can differ by a large fraction where the P1 sits at s0 ~ 1e-3, next to the cusp)."""
+    sc = Scene("P1", tilted=True, three_d=three_d)
+    p = HairParams(*(jnp.asarray(x, float) for x in (theta_y, w, D, omega, a)))
+    mesh = discrete.mesh(_DISCRETE_N)
+    s_ref = float(s_ref)
+    res, sol = _discrete_solve(sc, mesh, p, jnp.asarray(s_ref, float))
+    out = {
+        "discrete_N": _DISCRETE_N,
+        "discrete_converged": bool(res.converged),
+        "discrete_state": minimise.state_name(res.state),
+        "discrete_s0": float(res.s0),
+        "discrete_s0_error": abs(float(res.s0) - s_ref),
+        "discrete_energy": float(res.energy),
+        "discrete_pinned": bool(res.pinned),
+        "discrete_eig_min": float(sol.eig_min),
+        "discrete_dtheta_eq_ds0": float(sol.dtheta_eq_ds0),
+        "discrete_near_fold": bool(sol.near_fold),
+        "discrete_reason": implicit.implicit_reason(sol.reason),
+    }
+    out["discrete_theta_shift"] = abs(out["discrete_dtheta_eq_ds0"]) * out["discrete_s0_error"]
+    out["discrete_ok"] = bool(
+        out["discrete_converged"]
+        and out["discrete_state"] == "P1"
+        and out["discrete_pinned"]
+        and out["discrete_eig_min"] > 0
+        and not out["discrete_near_fold"]
+        and out["discrete_theta_shift"] < _DISCRETE_THETA_TOL
+    )
+    return out
+
+
 def _verify_window(three_d, theta_y, w, D, omega, a, a_over_L, win, delta=0.5 * DEG):
     """Fresh forward solve at a design: the equilibria (root search + stability + pinning) at
     theta_Y, and the sweep verdict just inside / outside both window ends (middle row of a
@@ -912,8 +980,26 @@ def _verify_window(three_d, theta_y, w, D, omega, a, a_over_L, win, delta=0.5 * 
         "tip_above_contact": consistent,
         "hairs_clear": consistent and gap > 2.0 * a_over_L,
         "hair_min_z": zmin,
-        "discrete_check": "pending (discrete minimiser + Hessian not yet wired in)",
+        **_discrete_check(three_d, theta_y, w, D, omega, a, s_star),
     }
+
+
+def _discrete_cusp_check(three_d, theta_c, w_c, D, omega, a, delta, th_above, s_eq):
+    """The discrete solve at the P1 just above the cusp: at the Young angle whose shape angle is
+    ``delta`` above the cusp's (= theta_c + delta in 2D). In 3D near theta_Y = 0 the Cassie map
+    is flat, and theta_c + delta in theta_Y would sit only ~1e-5 rad above the cusp in the shape
+    angle (the analytic P1 then at s0 ~ 1e-6), below the discretisation error of any mesh."""
+    if three_d:
+        t_shape = float(cassie_angle(jnp.asarray(theta_c), jnp.asarray(a))) + delta
+        th = float(young_from_cassie(jnp.asarray(t_shape), jnp.asarray(a)))
+        s_eq = _stable_pinned(three_d, th, w_c, D, omega, a)
+    else:
+        th = th_above
+    if not len(s_eq):
+        return {"discrete_ok": False, "discrete_theta_y": th}
+    # the stable, pinned root nearest s0 = 0 (the P1 born at the cusp)
+    out = _discrete_check(three_d, th, w_c, D, omega, a, float(np.min(s_eq)))
+    return {"discrete_theta_y": th, "discrete_s0_analytic": float(np.min(s_eq)), **out}
 
 
 def _verify_cusp(three_d, theta_c, w_c, D, omega, a, a_over_L, delta=0.5 * DEG):
@@ -946,12 +1032,17 @@ def _verify_cusp(three_d, theta_c, w_c, D, omega, a, a_over_L, delta=0.5 * DEG):
         "no_p1_below_cusp": below_ok,
         "matches_closed_form_cusp": closed,
         "depinning_curve_theta_at_s0_0": dep_theta,
-        "matches_depinning_curve": (not dep_ok) or abs(dep_theta - theta_c) < 1e-6,
+        # compared in the shape angle: next to theta_Y = 0 the inverse Cassie map amplifies
+        # root tolerances (theta_C - theta_C(0) ~ theta_Y^2; measured at theta_Y = 1.2e-3 rad:
+        # 1.1e-4 rad apart in theta_Y, 2.5e-7 rad in theta_C); in 2D the two are the same
+        "matches_depinning_curve": (not dep_ok)
+        or abs(float(_shape_angle(three_d, dep_theta, a) - _shape_angle(three_d, theta_c, a)))
+        < 1e-6,
         "min_hair_distance": gap,
         "tip_above_contact": consistent,
         "hair_min_z": zmin,
         "hairs_clear": consistent and gap > 2.0 * a_over_L and zmin > -1e-9,
-        "discrete_check": "pending (discrete minimiser + Hessian not yet wired in)",
+        **_discrete_cusp_check(three_d, theta_c, w_c, D, omega, a, delta, th_above, s_eq),
     }
 
 
@@ -975,9 +1066,10 @@ class RobustDesign(NamedTuple):
             :func:`jaxhair.sweep.analytic_verdict_grid` at theta_lo +- 0.5 deg, theta_Y,
             theta_hi +- 0.5 deg (and theta_Y over w/1.1..1.1 w),
             the barrier from :func:`jaxhair.analytic.free_energy`, the hair-to-hair distance on
-            801-point polylines. The discrete-minimiser check is marked pending.
-        verified: the equilibrium matches, the verdicts agree, the barrier agrees and the hairs
-            are clear.
+            801-point polylines; and the discrete solve (``discrete_*`` keys: jaxhair.minimise at
+            N = 128 from the analytic shape, then the Hessian of jaxhair.implicit.solution).
+        verified: the equilibrium matches, the verdicts agree, the barrier agrees, the hairs
+            are clear and the discrete solve confirms a stable, pinned P1 (``discrete_ok``).
     """
 
     theta_y: float
@@ -1068,7 +1160,7 @@ def robust_suspension(
     design where the P1 exists. The learning rate decays by cosine to 5 % over ``n_steps``; the
     best design met along the path is returned.
 
-    Returns a :class:`RobustDesign` with the path and a fresh analytic verification.
+    Returns a :class:`RobustDesign` with the path and a fresh analytic and discrete verification.
     """
     theta_y = float(theta_y)
     if not 0.0 < theta_y < math.pi:
@@ -1125,6 +1217,7 @@ def robust_suspension(
         and ver["verdict_agrees"]
         and ver["barrier_agrees"]
         and ver["hairs_clear"]
+        and ver["discrete_ok"]
     )
     lam = None if elastocapillary_length is None else float(elastocapillary_length)
     L = None if lam is None else w * lam
@@ -1158,7 +1251,8 @@ class HydrophilicDesign(NamedTuple):
         three_d, a_over_dy, a_over_L: the scene.
         path: dict of numpy arrays per step: ``D, omega, theta_cusp, w_cusp, clearance,
             objective``.
-        verification: fresh analytic forward solve at the optimum (see :func:`most_hydrophilic`).
+        verification: fresh analytic and discrete forward solves at the optimum (see
+            :func:`most_hydrophilic`).
         verified: all verification checks passed.
     """
 
@@ -1221,14 +1315,18 @@ def most_hydrophilic(
     Variables: D = exp(u0), omega = omega_max tanh(u1) (``tilt=False``: omega = 0); optax.adam
     with a cosine-decayed learning rate; the best feasible design along the path is returned.
 
-    Verification (fresh analytic forward solve at the optimum): at theta_cusp + 0.5 deg and
+    Verification (fresh forward solves at the optimum): at theta_cusp + 0.5 deg and
     w_cusp a stable, pinned P1 exists (:func:`jaxhair.analytic.equilibria`); at theta_cusp - 0.5
     deg :func:`jaxhair.sweep.analytic_verdict_grid` finds no metastable P1 for any of 15 w in
     [w_cusp/3.3, 3.3 w_cusp]; the cusp agrees with the s0 = 0 point of the depinning curve
     (:func:`jaxhair.boundaries.depinning_curve`) where that is valid; the hairs at the cusp
     configuration keep a distance > 2a (801-point polylines) with the tip above the substrate;
-    vertical 2D: equal to eq. cusp. Entries that cannot be tested are None (no Young angle below a
-    cusp within 0.5 deg of 0).
+    vertical 2D: equal to eq. cusp; and a discrete forward solve (jaxhair.minimise at N = 128 and
+    the Hessian of jaxhair.implicit) at w_cusp, 0.5 deg above the cusp in the shape angle (=
+    theta_cusp + 0.5 deg in 2D), finds that P1 converged, pinned, with a positive definite
+    Hessian, no fold flag, and at the analytic s0 up to a shift of its equilibrium angle below
+    0.25 deg (``discrete_*`` keys). Entries that cannot be tested are None (no Young angle below
+    a cusp within 0.5 deg of 0).
     """
     if a_over_L is None:
         a_over_L = 1.0 / 32.0 if three_d else 0.0
@@ -1278,6 +1376,7 @@ def most_hydrophilic(
             "matches_depinning_curve",
             "matches_closed_form_cusp",
             "hairs_clear",
+            "discrete_ok",
         )
     )
     return HydrophilicDesign(

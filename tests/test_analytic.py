@@ -4,6 +4,7 @@ under jit / vmap / grad."""
 from __future__ import annotations
 
 import math
+from itertools import product as itertools_product
 
 import jax
 import jax.numpy as jnp
@@ -334,3 +335,39 @@ def test_touching_doublet_is_flagged():
     narrow = jh.equilibria(scene, jh.HairParams(D=0.3, **base))
     assert np.asarray(wide.valid).sum() >= 1 and not np.asarray(wide.touching).any()
     assert np.asarray(narrow.touching).any() and not np.asarray(narrow.valid).any()
+
+
+def test_p1_tip_past_the_next_hair_is_flagged():
+    """The P1 interface condition fixes only D cos(alpha), so a root can leave the tip at or
+    beyond the next hair, D - int_{s0}^1 sin(psi) ds <= 0 (e.g. eq. cusp's configuration for
+    D < 0.811). Such shapes carry SHAPE_CLEARANCE (with SHAPE_NO_ROOT: not a physical root),
+    are not ok (theta_eq, F(s0) and equilibria are then NaN / invalid); the clearance sign is
+    checked against an independent 4001-node trapezoid polyline of psi_profile (error ~1e-8;
+    points with |clearance| < 1e-6 are not asserted)."""
+    scene = jh.Scene("P1")
+    Ds = np.array([0.5, 0.7, 0.8, 0.82, 1.0, 2.0])
+    th_c, w_c = (np.asarray(x) for x in jh.cusp(jnp.asarray(Ds)))
+    # cusp configurations (s0 = 0) plus a grid of interior contact points at small spacing
+    grid = np.array(list(itertools_product((0.1, 0.4), (1.5, 3.0), (0.3, 0.6))))
+    s0 = np.r_[np.zeros(Ds.size), grid[:, 0]]
+    w = np.r_[w_c, grid[:, 1]]
+    D = np.r_[Ds, grid[:, 2]]
+    p = jh.HairParams(theta=1.0, w=jnp.asarray(w), D=jnp.asarray(D))
+    sh = an.shape_fixed_s0(scene, p, jnp.asarray(s0))
+    reason = np.asarray(sh.reason)
+    s = jnp.linspace(0.0, 1.0, 4001)
+    ss = jnp.broadcast_to(s, (s0.size, s.size))
+    psi = jh.psi_profile(scene, p, jnp.asarray(s0), ss)
+    x, _ = jh.hair_curve(psi, ss)
+    i0 = np.rint(s0 * 4000).astype(int)
+    clear = D - (np.asarray(x)[:, -1] - np.asarray(x)[np.arange(s0.size), i0])
+    flagged = (reason & an.SHAPE_CLEARANCE) > 0
+    solved = ~((reason & an.SHAPE_NO_ROOT) > 0) | flagged  # a root of the equations was found
+    decided = solved & (np.abs(clear) > 1e-6)
+    assert decided.sum() >= 8
+    assert np.array_equal(flagged[decided], clear[decided] <= 0), (clear, reason)
+    assert np.all(reason[flagged] & an.SHAPE_NO_ROOT) and not np.any(np.asarray(sh.ok)[flagged])
+    # eq. cusp's own configuration: flagged exactly for D < 0.811 (clearance changes sign there)
+    assert flagged[: Ds.size].tolist() == [True, True, True, False, False, False]
+    assert "next hair" in jh.shape_failure_reason(int(reason[0]))
+    assert np.all(np.isfinite(th_c))  # the closed form itself knows nothing of the clearance

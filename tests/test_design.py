@@ -227,14 +227,19 @@ def test_cusp_objective_gradient_matches_finite_differences():
 
 
 def test_short_optax_run_improves_and_verifies():
-    """A few Adam steps lower the cusp (most hydrophilic design), and the fresh analytic forward
-    solve at the result agrees (equilibria above the cusp, sweep verdicts below it for 15 w, the
-    s0 = 0 depinning point, hairs clear)."""
+    """A few Adam steps lower the cusp (most hydrophilic design), and the fresh forward solves at
+    the result agree (analytic: equilibria above the cusp, sweep verdicts below it for 15 w, the
+    s0 = 0 depinning point, hairs clear; discrete: minimiser + Hessian find the same P1)."""
     mh = ds.most_hydrophilic(tilt=True, n_steps=6, learning_rate=0.05)
     assert mh.path["objective"][-1] < mh.path["objective"][0] - 5 * DEG
     assert mh.theta_cusp < mh.path["theta_cusp"][0]
     assert mh.verified, mh.verification
     assert mh.verification["no_p1_below_cusp"] and mh.verification["p1_above_cusp"]
+    # the discrete forward solve (minimise, N = 128, + Hessian): the same P1, a strict minimum,
+    # its equilibrium angle within 0.25 deg of the analytic one (measured ~2e-5 rad here)
+    v = mh.verification
+    assert v["discrete_ok"] and v["discrete_state"] == "P1" and v["discrete_eig_min"] > 0
+    assert v["discrete_theta_shift"] < 0.25 * DEG
 
 
 @pytest.mark.slow
@@ -244,6 +249,7 @@ def test_short_robust_run_improves_and_verifies():
     rs = ds.robust_suspension(70 * DEG, 1e-3, n_steps=5, learning_rate=0.05)
     assert rs.path["objective"][-1] > rs.path["objective"][0] + 2 * DEG
     assert rs.verified, rs.verification
+    assert rs.verification["discrete_ok"] and rs.verification["discrete_theta_shift"] < 0.25 * DEG
     assert rs.L == pytest.approx(rs.w * 1e-3) and rs.spacing == pytest.approx(rs.D * rs.w * 1e-3)
 
 
