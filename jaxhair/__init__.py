@@ -6,7 +6,22 @@ length L, energies in gamma L per hair, angles in radians. jaxhair never enables
 call ``jax.config.update("jax_enable_x64", True)`` for double precision.
 """
 
-from jaxhair import analytic, boundaries, closed_forms, elliptic
+from jaxhair import (
+    analytic,
+    boundaries,
+    chain,
+    closed_forms,
+    design,
+    discrete,
+    elliptic,
+    extrapolate,
+    implicit,
+    minimise,
+    precision,
+    stability,
+    sweep,
+    units,
+)
 from jaxhair.analytic import (
     Equilibria,
     Geometry,
@@ -45,32 +60,51 @@ from jaxhair.closed_forms import (
     young_from_anti_cassie,
     young_from_cassie,
 )
+from jaxhair.discrete import Mesh, mesh
 from jaxhair.elliptic import ellipe, ellipeinc, ellipj, ellipk, ellipkinc
+from jaxhair.extrapolate import ExtrapolatedResult
+from jaxhair.implicit import ImplicitSolution, implicit_y, minimise_differentiable
+from jaxhair.minimise import MinimiseResult, SolverOptions, default_options, failure_reason
 from jaxhair.params import HairParams, Scene, make_params
+from jaxhair.precision import Float32VerdictWarning
+from jaxhair.stability import Classification, classify, discrete_verdict_grid, free_hessian
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "Classification",
     "Curve",
     "Equilibria",
+    "ExtrapolatedResult",
+    "Float32VerdictWarning",
     "Geometry",
     "HairParams",
+    "ImplicitSolution",
+    "Mesh",
+    "MinimiseResult",
     "Scene",
     "Shape",
+    "SolverOptions",
     "analytic",
     "anti_cassie_angle",
     "boundaries",
     "buckling_w",
     "cassie_angle",
+    "chain",
+    "classify",
     "closed_forms",
     "collapse_curve",
     "collapsed_energy",
     "critical_point",
     "critical_w",
     "cusp",
+    "default_options",
     "depinning_curve",
     "depinning_rhs",
     "depinning_w",
+    "design",
+    "discrete",
+    "discrete_verdict_grid",
     "ellipe",
     "ellipeinc",
     "ellipj",
@@ -78,19 +112,31 @@ __all__ = [
     "ellipkinc",
     "elliptic",
     "equilibria",
+    "extrapolate",
+    "failure_reason",
     "fold_curve",
     "free_energy",
+    "free_hessian",
     "hair_curve",
     "hair_geometry",
+    "implicit",
+    "implicit_y",
     "laplace_beta",
     "make_params",
+    "mesh",
+    "minimise",
+    "minimise_differentiable",
+    "precision",
     "psi_profile",
     "rigid_inclined_s0",
     "shape_failure_reason",
     "shape_fixed_s0",
+    "stability",
     "suspended_energy",
     "suspended_limit",
+    "sweep",
     "theta_eq",
+    "units",
     "unzip_collapse_curve",
     "unzipped_energy",
     "young_from_anti_cassie",
