@@ -74,6 +74,55 @@ def _pretty(out):
     return "\n".join(lines)
 
 
+def _num(x):
+    """A float for JSON, or None where it is not finite (JSON has no NaN)."""
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _discrete_point(scene, p, eq, n_segments):
+    """Minimise the discrete energy at one point, warm-started from the analytic solution, and
+    classify the result (jaxhair.stability: Hessian on the free variables, KKT test at a bound,
+    Gibbs pinning).
+
+    Start: the exact shape of the lowest-energy stable analytic equilibrium (pinned ones first),
+    so that the minimiser lands on the discrete counterpart of that state; without one, the
+    straight hair at s0 = 0.5 (it slides to F or C). ``min_eigenvalue`` is the smallest
+    eigenvalue of the Hessian on the free variables (s0, q) [gamma L] (jaxhair.stability).
+    """
+    import dataclasses
+
+    import numpy as np
+
+    from jaxhair import discrete, minimise, stability
+
+    mesh = discrete.mesh(n_segments)
+    stable = np.asarray(eq.valid & eq.stable)
+    s0_start = 0.5
+    if stable.any():
+        energy = np.where(stable, np.asarray(eq.energy), np.inf)
+        energy = np.where(np.asarray(eq.pinned), energy, energy + 1e6)  # pinned ones first
+        s0_start = float(np.asarray(eq.s0)[int(np.argmin(energy))])
+        y0 = stability.exact_start(scene, p, mesh, s0_start)
+    else:
+        y0 = discrete.initial_guess(scene, p, mesh, s0_start)
+    options = dataclasses.replace(minimise.SolverOptions(), hessian_check="none")
+    res = minimise.minimise(scene, p, mesh, y0, options=options)
+    cl = stability.classify(scene, p, res, mesh)
+    return {
+        "state": stability.state_name(cl.state),
+        "s0": _num(cl.s0),
+        "energy": _num(cl.energy),
+        "min_eigenvalue": _num(cl.min_eigenvalue),
+        "converged": bool(cl.converged),
+        "iterations": int(cl.iterations),
+        "metastable": bool(cl.metastable),
+        "pinned": bool(cl.pinned),
+        "reason": stability.reason_text(cl.reason, cl.failure),
+        "n_segments": n_segments,
+    }
+
+
 def cmd_point(args):
     import jax.numpy as jnp
     import numpy as np
@@ -87,7 +136,7 @@ def cmd_point(args):
         w=jnp.asarray(args.w),
         D=jnp.asarray(args.D),
         omega=jnp.asarray(args.omega * DEG),
-        a_over_dy=jnp.asarray(args.a_over_dy),
+        a_over_dy=jnp.asarray(args.a_over_dy if args.three_d else 0.0),
     )
     eq = analytic.equilibria(scene, p)
     rows = []
@@ -102,7 +151,11 @@ def cmd_point(args):
                 "pinned": bool(eq.pinned[i]),
             }
         )
-    out = {"analytic": rows, "suspended_metastable": bool(eq.suspended_metastable)}
+    out = {
+        "analytic": rows,
+        "suspended_metastable": bool(eq.suspended_metastable),
+        "discrete": _discrete_point(scene, p, eq, args.n),
+    }
     print(json.dumps(out) if args.json else json.dumps(out, indent=2))
 
 
@@ -119,13 +172,15 @@ def _parse_grid(text):
 
 
 def cmd_phase(args):
+    import shutil
+
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from jaxhair import sweep
+    from jaxhair import minimise, stability, sweep
     from jaxhair.figures import phase_boundaries, plot_phase_boundaries, write_figure
     from jaxhair.params import Scene
 
@@ -134,9 +189,25 @@ def cmd_phase(args):
     theta_deg = np.linspace(args.theta_min, args.theta_max, n_theta)
     w = np.linspace(args.w_max / n_w, args.w_max, n_w)
     a = args.a_over_dy if args.three_d else 0.0
-    verdict = sweep.sweep_analytic(
-        scene, theta_deg * DEG, w, args.D, args.omega * DEG, a, progress=not args.quiet
-    )
+    stem = Path(str(Path(args.out).with_suffix("")))
+    chunks = Path(args.chunks) if args.chunks else stem.parent / f".{stem.name}.chunks"
+    try:
+        verdict = sweep.sweep(
+            scene,
+            theta_deg * DEG,
+            w,
+            args.D,
+            args.omega * DEG,
+            a,
+            discrete=args.discrete,
+            n_segments=args.n,
+            out_dir=chunks,
+            chunk=args.chunk,
+            progress=not args.quiet,
+        )
+    except ValueError as err:  # a --chunks directory of another sweep
+        print(f"jaxhair: error: --chunks: {err}", file=sys.stderr)
+        return 2
     curves = phase_boundaries(
         args.state, args.D, args.omega, a if args.three_d else None, args.w_max
     )
@@ -151,13 +222,36 @@ def cmd_phase(args):
         alpha=0.9,
     )
     plot_phase_boundaries(ax, curves)
+    title = f"{args.state} metastability (blue: {args.state}, red: F, purple: both)"
+    data = {"theta_deg": theta_deg, "w": w, **verdict, "curves": curves["curves"]}
+    params = {k: getattr(args, k) for k in ("state", "D", "omega", "three_d", "a_over_dy")}
+    params.update(grid=[n_theta, n_w], theta_min=args.theta_min, theta_max=args.theta_max)
+    params.update(w_max=args.w_max, source="analytic verdict grid + analytic boundaries")
+    if args.discrete:
+        ana = verdict["partial_metastable"]
+        dis = verdict["discrete_partial_metastable"]
+        tt, ww = np.meshgrid(theta_deg, w)
+        only_d, only_a = dis & ~ana, ana & ~dis
+        ax.plot(tt[only_d], ww[only_d], "x", color="crimson", ms=4, label="discrete only")
+        ax.plot(tt[only_a], ww[only_a], "o", mfc="none", color="navy", ms=4, label="analytic only")
+        n_dis = int(np.sum(only_d | only_a))
+        title = f"{args.state}: analytic (shaded) vs discrete N = {args.n}: {n_dis} disagree"
+        data["disagree"] = only_d | only_a
+        params.update(
+            n_segments=args.n,
+            discrete_starts=list(stability.DEFAULT_STARTS) + [1.0],
+            gtol=minimise.SolverOptions().gtol,
+            n_devices=verdict.info["n_devices"],
+            discrete="jaxhair.stability verdict (minimiser + Hessian), sharded sweep",
+        )
+        ax.legend(fontsize=6, loc="lower right")
     ax.set_xlim(theta_deg[0], theta_deg[-1])
     ax.set_ylim(0, args.w_max)
-    ax.set_title(f"{args.state} metastability (blue: {args.state}, red: F, purple: both)")
-    stem = str(Path(args.out).with_suffix(""))
-    data = {"theta_deg": theta_deg, "w": w, **verdict}
-    params = {k: getattr(args, k) for k in ("state", "D", "omega", "three_d", "a_over_dy")}
-    write_figure(fig, Path(stem).parent, Path(stem).name, data, params)
+    ax.set_title(title, fontsize=9)
+    write_figure(fig, stem.parent, stem.name, data, params)
+    plt.close(fig)
+    if not args.chunks:
+        shutil.rmtree(chunks, ignore_errors=True)  # the data now lives in FILE.npz
     if not args.quiet:
         print(f"wrote {stem}.png, {stem}.npz, {stem}.json")
 
@@ -235,6 +329,17 @@ def _parser():
     p.add_argument("--theta-max", dest="theta_max", type=float, default=150.0)
     p.add_argument("--w-max", dest="w_max", type=float, default=3.0)
     p.add_argument("--out", required=True, help="output PNG (data beside it)")
+    p.add_argument(
+        "--discrete", action="store_true", help="discrete minimiser + Hessian verdict beside"
+    )
+    p.add_argument("--n", type=int, default=32, help="segments per hair for --discrete")
+    p.add_argument("--chunk", type=int, default=16, help="w rows per chunk (default 16)")
+    p.add_argument(
+        "--chunks",
+        default=None,
+        help="keep resumable chunk files here (default: a hidden directory beside --out, "
+        "removed once the figure is written)",
+    )
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_phase)
 
@@ -251,17 +356,25 @@ def _parser():
 
     p = sub.add_parser("point", help="equilibria at one parameter point")
     scene_args(p, need_point=True)
+    p.add_argument("--n", type=int, default=64, help="segments per hair of the discrete check")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_point)
     return ap
 
 
 def main(argv=None):
-    args = _parser().parse_args(argv)
+    try:
+        args = _parser().parse_args(argv)
+    except SystemExit as exc:  # argparse: --help (0) or a one-line usage error (2)
+        return exc.code
     try:
         _check_common(args)
+        if getattr(args, "n", None) is not None:
+            _require("--n", args.n, 2, 4096, "[2, 4096] segments", lo_open=False, hi_open=False)
         if getattr(args, "w_max", None) is not None:
             _require("--w-max", args.w_max, 0.0, math.inf, "(0, inf)")
+        if getattr(args, "chunk", None) is not None:
+            _require("--chunk", args.chunk, 1, 10**6, "[1, 1000000] rows", lo_open=False)
         if getattr(args, "grid", None) is not None:
             args.grid_shape = _parse_grid(args.grid)
         if getattr(args, "theta_min", None) is not None:
