@@ -106,7 +106,7 @@ def _discrete_point(scene, p, eq, n_segments):
         y0 = stability.exact_start(scene, p, mesh, s0_start)
     else:
         y0 = discrete.initial_guess(scene, p, mesh, s0_start)
-    options = dataclasses.replace(minimise.SolverOptions(), hessian_check="none")
+    options = dataclasses.replace(minimise.default_options(), hessian_check="none")
     res = minimise.minimise(scene, p, mesh, y0, options=options)
     cl = stability.classify(scene, p, res, mesh)
     return {
@@ -240,7 +240,7 @@ def cmd_phase(args):
         params.update(
             n_segments=args.n,
             discrete_starts=list(stability.DEFAULT_STARTS) + [1.0],
-            gtol=minimise.SolverOptions().gtol,
+            gtol=minimise.default_options().gtol,
             n_devices=verdict.info["n_devices"],
             discrete="jaxhair.stability verdict (minimiser + Hessian), sharded sweep",
         )

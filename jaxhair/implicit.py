@@ -376,7 +376,7 @@ def minimise_differentiable(
     """Minimise one point (:func:`jaxhair.minimise.minimise_point`, no gradients through its
     iterations) and return ``(MinimiseResult, ImplicitSolution)``; the latter differentiates in
     ``params``. Pure and jit/vmap-able; ``end_tol`` is the solver's."""
-    options = minimise.SolverOptions() if options is None else options
+    options = minimise.default_options() if options is None else options
     ps = jax.tree.map(jax.lax.stop_gradient, params)
     res = minimise.minimise_point(scene, ps, mesh, y0, s0=s0, options=options)
     sol = solution(scene, mesh, params, res.y, fold_tol=fold_tol, end_tol=options.end_tol)

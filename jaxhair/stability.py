@@ -463,10 +463,10 @@ def discrete_verdict_grid(
     y0 = jnp.broadcast_to(y0[:, None], shape + (mesh.n_vars,))
     res = minimise.minimise(scene, pb, mesh, y0, options=opts)
     cl = jax.tree.map(np.asarray, classify(scene, pb, res, mesh, end_tol=end_tol))
-    return _reduce(cl)
+    return best_over_starts(cl)
 
 
-def _reduce(cl: Classification) -> DiscreteVerdict:
+def best_over_starts(cl: Classification) -> DiscreteVerdict:
     """Pick, per grid point, the lowest-energy metastable minimum over the starts (last axis;
     the last start is the F configuration)."""
     f_end = jax.tree.map(lambda a: a[..., -1], cl)

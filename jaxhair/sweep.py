@@ -129,7 +129,7 @@ def _minimise_block(scene, mesh, options, starts, replicated, batched):
     pk = jax.tree.map(lambda a: jnp.repeat(a, K), p)  # point-major: row b * K + k
     s_all = jnp.tile(jnp.asarray(starts, p.w.dtype), B)
     y0 = jax.vmap(lambda p_, s_: stability.exact_start(scene, p_, mesh, s_))(pk, s_all)
-    res = minimise._minimise_core(scene, mesh, options, pk, y0)
+    res = minimise.minimise_batch(scene, pk, mesh, y0, options=options)
     fields = ("y", "s0", "energy", "failure", "iterations")
     return {f: getattr(res, f).reshape((B, K) + getattr(res, f).shape[1:]) for f in fields}
 
@@ -161,7 +161,7 @@ def _discrete_verdicts(scene, dmesh, options, starts, end_tol, mesh, p):
     pk = jax.tree.map(lambda a: np.repeat(a, K).reshape(-1, K), p)
     cl = stability.classify(scene, pk, _Runs(**runs), dmesh, end_tol=end_tol)
     cl = jax.tree.map(np.asarray, cl)
-    return stability._reduce(cl), n_used
+    return stability.best_over_starts(cl), n_used
 
 
 def _analytic_block(scene, n_s0, replicated, batched):
@@ -453,7 +453,7 @@ def sweep(
     """
     from jaxhair import discrete as discrete_mod
     from jaxhair import stability
-    from jaxhair.minimise import SolverOptions
+    from jaxhair.minimise import default_options
 
     theta = np.asarray(theta, float).ravel()
     w = np.asarray(w, float).ravel()
@@ -462,7 +462,7 @@ def sweep(
     chunk = int(chunk)
     if chunk < 1:
         raise ValueError(f"chunk = {chunk} must be >= 1")
-    options = SolverOptions() if options is None else options
+    options = default_options() if options is None else options
     options = dataclasses.replace(options, hessian_check="none", end_tol=float(end_tol))
     starts = stability.DEFAULT_STARTS if starts is None else tuple(float(x) for x in starts)
     pi = jax.process_index() if process_index is None else int(process_index)

@@ -200,6 +200,7 @@ def test_robust_objective_gradient_matches_finite_differences():
     assert np.all(rel_abs_error(np.asarray(g), np.asarray(fd), floor=1e-2) < 1e-5), (g, fd)
 
 
+@pytest.mark.slow
 def test_cusp_objective_gradient_matches_finite_differences():
     """The most-hydrophilic objective (cusp Young angle + clearance penalty) and its gradient in
     (log D, atanh(omega/omega_max)); the cusp equals the s0 = 0 depinning point."""
@@ -226,6 +227,7 @@ def test_cusp_objective_gradient_matches_finite_differences():
     assert np.all(rel_abs_error(np.asarray(g), np.asarray(fd), floor=1e-2) < 1e-6), (g, fd)
 
 
+@pytest.mark.slow
 def test_short_optax_run_improves_and_verifies():
     """A few Adam steps lower the cusp (most hydrophilic design), and the fresh forward solves at
     the result agree (analytic: equilibria above the cusp, sweep verdicts below it for 15 w, the

@@ -175,7 +175,7 @@ def _old_style_depinning_misses(scene, s0, D, a):
 
 @pytest.mark.parametrize(
     "a_over_dy",
-    [pytest.param(a, marks=pytest.mark.slow) for a in (0.17, 0.175, 0.19)] + [0.18],
+    [pytest.param(a, marks=pytest.mark.slow) for a in (0.17, 0.175, 0.18, 0.19)],
 )
 def test_3d_depinning_finds_cusps_near_zero_young_angle(a_over_dy):
     """3D cusps at theta_Y of 0.2 to 11 deg (a/Dy = 0.17 .. 0.19, D = 2): the depinning curve's
