@@ -38,8 +38,8 @@ SHAPE_OK = 0
 SHAPE_NO_ROOT = 1  # no root on the physical branch (e.g. hairs would overlap, D too small)
 SHAPE_SATURATED = 2  # u >= K(1 - 4 eps): the elliptic parameter m is not representable (w huge)
 SHAPE_NOT_FINITE = 4
-# Not a failure: the root is usable, but the shape equations hold only to ``Shape.residual``
-# (m within ~1e-12 of 1, where float64 resolves 1 - m only to a few parts in 1e4).
+# Not a failure: the root is usable, but the shape equations hold only to ``Shape.residual``,
+# or 1 - m < sqrt(eps) is resolved only to eps / (1 - m) relative (m next to 1: floppy hairs).
 SHAPE_IMPRECISE = 8
 # P1 only: the tip does not stay short of the next hair, D - int_{s0}^1 sin(psi) ds <= 0 (the P1
 # condition fixes only D cos(alpha), so a root can put the tip at or beyond the contact point's
@@ -155,7 +155,11 @@ def _solve_shape(state, s0, w, D, omega) -> _Solution:
         blocked = SHAPE_NO_ROOT | SHAPE_CLEARANCE
         reason = reason | jnp.where(found & ~saturated & ~(clear > 0), blocked, 0)
     ok = reason == 0
-    reason = reason | jnp.where(ok & (root.residual > 1e-8), SHAPE_IMPRECISE, 0)
+    # m next to 1 is quantised (steps of eps): 1 - m, which the shape depends on, is then known
+    # only to eps / (1 - m) relative; below sqrt(eps) (1.5e-8 in float64) F(s0) visibly steps
+    # (measured jumps of 1e-6 gamma L at 1 - m ~ 1e-12, benchmarks/EXTREMES.md)
+    coarse_m = (1.0 - m) < math.sqrt(float(jnp.finfo(dtype).eps))
+    reason = reason | jnp.where(ok & ((root.residual > 1e-8) | coarse_m), SHAPE_IMPRECISE, 0)
     shape = Shape(jnp.sqrt(m), alpha, psi0, psi_tip, ok, reason, root.residual)
     return _Solution(shape, m, sn, cn, dn)
 

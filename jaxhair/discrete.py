@@ -52,7 +52,7 @@ from typing import Literal, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jaxhair.params import HairParams, Scene, root_angle, wetting_angles
+from jaxhair.params import HairParams, Scene, check_segments, root_angle, wetting_angles
 
 RULES = ("trapezoid", "midpoint", "exact")
 
@@ -92,8 +92,12 @@ class Mesh:
 
 
 def mesh(n_segments: int, *, n_lower: int = 1, rule: str = "trapezoid") -> Mesh:
-    """Mesh with ``n_segments`` segments per hair in total, ``n_lower`` of them below s0."""
-    return Mesh(n_lower=n_lower, n_upper=int(n_segments) - n_lower, rule=rule)
+    """Mesh with ``n_segments`` segments per hair in total, ``n_lower`` of them below s0
+    (ValueError naming the parameter and its range otherwise, :func:`params.check_segments`)."""
+    n_segments, n_lower = check_segments(n_segments, n_lower)
+    if rule not in RULES:
+        raise ValueError(f"rule = {rule!r} is outside the allowed values {RULES}")
+    return Mesh(n_lower=n_lower, n_upper=n_segments - n_lower, rule=rule)
 
 
 class Observables(NamedTuple):

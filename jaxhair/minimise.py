@@ -44,7 +44,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxhair import discrete, precision
-from jaxhair.params import HairParams, Scene
+from jaxhair.params import HairParams, Scene, check_s0, validate_params
 
 # ---------------------------------------------------------------- codes
 
@@ -770,6 +770,9 @@ def minimise(
     estimate of the discretisation (and Richardson extrapolation in N) use
     :func:`jaxhair.extrapolate.solve`.
     """
+    validate_params(scene, params)  # host side, before anything is traced (tracers pass)
+    if y0 is None:
+        check_s0(s0)
     shape, pf, y0f = _batch_inputs(scene, params, mesh, y0, s0)
     options = default_options(y0f.dtype) if options is None else options
     if options.hessian_check != "none":

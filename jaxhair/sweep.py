@@ -26,7 +26,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxhair import analytic
-from jaxhair.params import HairParams, Scene, root_angle, wetting_angles
+from jaxhair.params import (
+    HairParams,
+    Scene,
+    check_segments,
+    root_angle,
+    validate_params,
+    wetting_angles,
+)
 
 
 class AnalyticVerdict(NamedTuple):
@@ -458,7 +465,14 @@ def sweep(
     theta = np.asarray(theta, float).ravel()
     w = np.asarray(w, float).ravel()
     if theta.size < 1 or w.size < 1:
-        raise ValueError("theta and w need at least one point each")
+        raise ValueError(
+            f"grid size n_theta = {theta.size}, n_w = {w.size} is outside the allowed range "
+            "[1, inf) each"
+        )
+    # every grid value and the scalars, with the ranges of make_params (host side, once)
+    validate_params(scene, HairParams(theta, w, D, omega, a_over_dy))
+    if discrete:
+        check_segments(n_segments)
     chunk = int(chunk)
     if chunk < 1:
         raise ValueError(f"chunk = {chunk} must be >= 1")

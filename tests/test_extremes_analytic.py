@@ -102,9 +102,9 @@ def test_theta_extremes_energy_equilibria_and_theta_gradient():
     np.testing.assert_allclose(np.asarray(F), np.asarray(eq.energy)[i, j], atol=1e-12)
 
 
-def _near_one_rows():
+def _near_one_rows(gaps=(1e-10, 1e-12, 1e-14)):
     rows = []
-    for w, gap in itertools.product((16.0, 20.0, 50.0), (1e-10, 1e-12, 1e-14)):
+    for w, gap in itertools.product((16.0, 20.0, 50.0), gaps):
         u = math.log(4.0 / math.sqrt(gap))
         rows.append((w, 1.0 - u / w))
     return jnp.asarray([r[0] for r in rows]), jnp.asarray([r[1] for r in rows])
@@ -133,17 +133,14 @@ def test_elliptic_parameter_within_1e_12_of_one():
     assert all("ok" != jh.shape_failure_reason(c) for c in reason[~ok])
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="analytic.py: next to m = 1 the representable m is quantised (steps of eps in m, "
-    "1e-4 relative in 1 - m at 1 - m ~ 1e-12), so F(s0) jumps by ~1e-6 between neighbouring "
-    "s0 while ok = True and SHAPE_IMPRECISE is not set (residual ~1e-13); reported to the lead",
-)
 def test_energy_next_to_m_one_is_smooth_or_flagged_imprecise():
-    """Where the shape is ok and not flagged imprecise, F(s0 +- 1e-6) agrees with the linear
-    prediction from dF/ds0 to 1e-9 gamma L (curvature terms are ~1e-12 at this step)."""
+    """Next to m = 1 the representable m is quantised, so F(s0) steps (by ~1e-6 gamma L at
+    1 - m ~ 1e-12): every ok shape with 1 - m < sqrt(eps) carries SHAPE_IMPRECISE, and where
+    the shape is ok and not flagged, F(s0 +- 1e-6) agrees with the linear prediction from
+    dF/ds0 to 1e-9 gamma L (curvature terms are ~1e-12 at this step). Rows at 1 - m ~ 1e-6
+    (clean) and 1e-10 .. 1e-14 (flagged where ok)."""
     scene = jh.Scene("P1")
-    w, s0 = _near_one_rows()
+    w, s0 = _near_one_rows(gaps=(1e-2, 1e-10, 1e-12, 1e-14))
     p = jh.HairParams(1.5, w, 2.0)
     sh = jh.shape_fixed_s0(scene, p, s0)
     clean = np.asarray(sh.ok) & ((np.asarray(sh.reason) & an.SHAPE_IMPRECISE) == 0)
@@ -155,8 +152,10 @@ def test_energy_next_to_m_one_is_smooth_or_flagged_imprecise():
             s0, w
         )
     )
+    m = np.asarray(sh.k) ** 2
+    assert np.all(~clean[np.asarray(sh.ok) & (1.0 - m < np.sqrt(np.finfo(float).eps))])
     both = clean & np.isfinite(Fp) & np.isfinite(Fm)
-    assert both.any()
+    assert both.sum() >= 3  # the three rows with 1 - m of 7e-7 .. 9e-6
     dev = np.maximum(np.abs(Fp - F - 1e-6 * g), np.abs(Fm - F + 1e-6 * g))
     assert np.all(dev[both] < 1e-9), dev[both]
 

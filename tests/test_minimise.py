@@ -301,13 +301,17 @@ def test_unstable_end_is_not_reported_as_equilibrium():
 
 
 def test_failures_are_flagged_not_raised():
-    """Non-finite parameters, an exhausted iteration budget and overlapping doublet tips give
+    """A non-finite start, an exhausted iteration budget and overlapping doublet tips give
     failure codes (no exception inside jit), converged = False and no state, next to a
-    healthy point of the same batch; every code has a readable reason."""
+    healthy point of the same batch; every code has a readable reason. Non-finite parameters
+    are refused on the host (ValueError naming them) before anything is traced."""
     scene = Scene("P1")
     p = _batch2([95.0, 95.0], 1.5)
-    p = HairParams(p.theta.at[0].set(jnp.nan), p.w, p.D, p.omega, p.a_over_dy)
-    r = mm.minimise(scene, p, SMALL)
+    bad = HairParams(p.theta.at[0].set(jnp.nan), p.w, p.D, p.omega, p.a_over_dy)
+    with pytest.raises(ValueError, match="theta = nan is outside the allowed range"):
+        mm.minimise(scene, bad, SMALL)
+    _, _, y0 = mm._batch_inputs(scene, p, SMALL, None, 0.5)
+    r = mm.minimise(scene, p, SMALL, y0=y0.at[0, 1].set(jnp.nan))
     assert list(np.asarray(r.failure)) == [mm.NONFINITE, mm.OK]
     assert list(np.asarray(r.state)) == [mm.STATE_NONE, mm.STATE_P1]
     r = mm.minimise(scene, p, SMALL, options=mm.SolverOptions(max_iter=3))
