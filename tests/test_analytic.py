@@ -247,6 +247,7 @@ def test_equilibria_classification_at_known_points():
     assert not bool(eq.suspended_metastable)
 
 
+@pytest.mark.slow
 def test_doublet_boundaries():
     """P2 -> U at theta = 90 deg for every w (theta_eq(0) = 90 deg, paper Sec. Doublets), the
     P2 shape does not depend on D, and U -> C lies below 90 deg."""

@@ -61,6 +61,7 @@ def test_fold_derivatives_match_finite_differences(fold):
     assert np.all(np.asarray(fold.dtheta.a_over_dy) == 0.0)  # 2D
 
 
+@pytest.mark.slow
 def test_depinning_and_cusp_derivatives():
     """Depinning point at given s0 (w solved): IFT vs central differences. Its s0 = 0 point is the
     cusp: equal to eq. cusp at omega = 0 (whose plain jax.grad, custom_root through

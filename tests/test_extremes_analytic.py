@@ -20,7 +20,7 @@ OMEGAS = tuple(math.radians(d) for d in (-30.0, 0.0, 30.0))
 S0S = (0.0, 1e-9, 0.3, 1 - 1e-9, 1.0)
 
 
-@pytest.mark.parametrize("state", ["P1", "P2"])
+@pytest.mark.parametrize("state", ["P1", pytest.param("P2", marks=pytest.mark.slow)])
 def test_extreme_grid_is_finite_or_flagged(state):
     pts = np.array(list(itertools.product(WS, DS, OMEGAS, S0S)))
     if state == "P2":

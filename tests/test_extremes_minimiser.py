@@ -45,6 +45,7 @@ def run16(request):
     return state, pts, bench.minimiser_check(state, pts, 16)
 
 
+@pytest.mark.slow
 def test_small_batch_default_run():
     """Default-run version: 16 extreme P1 points (tilt +-30 deg, theta 1 .. 179 deg, w 1e-3 ..
     50, D 0.05 .. 100) at N = 16: no unflagged failure, and every decided verdict agrees."""
