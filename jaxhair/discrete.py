@@ -189,6 +189,21 @@ def contact_height(y):
     return jnp.sin(y[0]) ** 2
 
 
+def free_variables(y, mesh: Mesh, end_tol):
+    """(free, end) of configuration ``y``: free[i] is False for the variables fixed at an end of
+    s0; end is 0 (interior), -1 (s0 <= end_tol: zeta and the lower curvatures, whose segments
+    have zero length, fixed) or +1 (s0 >= 1 - end_tol: zeta and the upper curvatures)."""
+    s0 = contact_height(y)
+    at1 = s0 >= 1.0 - end_tol
+    at0 = (s0 <= end_tol) & ~at1
+    idx = jnp.arange(mesh.n_vars)
+    lower = (idx >= 1) & (idx < 1 + mesh.n_lower)
+    upper = idx >= 1 + mesh.n_lower
+    fixed = ((idx == 0) & (at0 | at1)) | (lower & at0) | (upper & at1)
+    end = jnp.where(at0, -1, jnp.where(at1, 1, 0)).astype(jnp.int32)
+    return ~fixed, end
+
+
 def _increments(y, mesh: Mesh):
     """Angle increments psi_{i+1} - psi_i of the lower and upper segments, and h1, h2."""
     zeta, q_lo, q_up = split(y, mesh)

@@ -127,18 +127,9 @@ def energy_hessian(scene: Scene, mesh: discrete.Mesh, params: HairParams, y):
 
 
 def free_mask(y, mesh: discrete.Mesh, end_tol=END_TOL):
-    """(free, end): free[i] is False for the variables fixed at an end; end is 0 (interior),
-    -1 (s0 = 0: zeta and the lower curvatures fixed) or +1 (s0 = 1: zeta and the upper ones)."""
-    s0 = discrete.contact_height(y)
-    at0 = s0 <= end_tol
-    at1 = s0 >= 1.0 - end_tol
-    idx = jnp.arange(mesh.n_vars)
-    lower = (idx >= 1) & (idx < 1 + mesh.n_lower)
-    upper = idx >= 1 + mesh.n_lower
-    fixed = (idx == 0) & (at0 | at1)
-    fixed = fixed | (lower & at0) | (upper & at1)
-    end = jnp.where(at0, -1, jnp.where(at1, 1, 0)).astype(jnp.int32)
-    return ~fixed, end
+    """(free, end) of ``y``: :func:`jaxhair.discrete.free_variables` with this module's
+    default ``end_tol``."""
+    return discrete.free_variables(y, mesh, end_tol)
 
 
 def _snap(y, mesh, end_tol):

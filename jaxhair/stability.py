@@ -148,7 +148,7 @@ def free_hessian(y, scene: Scene, params: HairParams, mesh: discrete.Mesh, *, en
     interior eigenvalues by O(gtol) only. Returns :class:`HessianStability`.
     """
     y = jnp.asarray(y)
-    n, nl = mesh.n_vars, mesh.n_lower
+    n = mesh.n_vars
 
     def e(v):
         return discrete.energy(v, scene, params, mesh)
@@ -156,12 +156,9 @@ def free_hessian(y, scene: Scene, params: HairParams, mesh: discrete.Mesh, *, en
     g = jax.grad(e)(y)
     h = jax.hessian(e)(y)
     zeta = y[0]
-    s0 = jnp.sin(zeta) ** 2
     idx = jnp.arange(n)
-    lower_q = (idx >= 1) & (idx < 1 + nl)
-    upper_q = idx >= 1 + nl
-    at_one = s0 >= 1.0 - end_tol
-    at_zero = (s0 <= end_tol) & ~at_one
+    free, bound = discrete.free_variables(y, mesh, end_tol)
+    at_one, at_zero = bound == 1, bound == -1
     at_end = at_one | at_zero
 
     # interior: (zeta, q) -> (s0, q); ds0/dzeta = sin(2 zeta), d2zeta/ds0^2 = -2 cos/sin^3(2 zeta)
@@ -174,10 +171,9 @@ def free_hessian(y, scene: Scene, params: HairParams, mesh: discrete.Mesh, *, en
     stiffness = h_int[0, 0] - h_int[0, 1:] @ jnp.linalg.solve(h_qq, h_int[1:, 0])
 
     # bound: Schur complement of zeta over the zero-length group (block exactly I/w^2)
-    zero_grp = jnp.where(at_one, upper_q, lower_q)
+    zero_grp = ~free & (idx >= 1)
     schur = h[0, 0] - params.w**2 * jnp.sum(jnp.where(zero_grp, h[0], 0.0) ** 2)
 
-    free = jnp.where(at_end, (idx >= 1) & ~zero_grp, jnp.ones((n,), bool))
     hf = jnp.where(at_end, h, h_int)
     both = free[:, None] & free[None, :]
     m = jnp.where(both, hf, 0.0)
@@ -193,7 +189,7 @@ def free_hessian(y, scene: Scene, params: HairParams, mesh: discrete.Mesh, *, en
         min_eigenvalue=ev[0],
         kkt_multiplier=jnp.where(at_end, 0.5 * schur, nan),
         stiffness=jnp.where(at_end, nan, stiffness),
-        bound=jnp.where(at_one, 1, jnp.where(at_zero, -1, 0)).astype(jnp.int32),
+        bound=bound,
         grad_norm=jnp.linalg.norm(g),
     )
 
