@@ -46,7 +46,10 @@ def _check_common(args):
 def _setup_jax():
     import jax
 
+    from jaxhair import runtime
+
     jax.config.update("jax_enable_x64", True)
+    runtime.configure()  # persistent compile cache, synchronous CPU dispatch
 
 
 def cmd_boundaries(args):
