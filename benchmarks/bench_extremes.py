@@ -307,7 +307,8 @@ def minimiser_check(state, pts, n_segments, options=None):
     fields = ("energy", "s0", "alpha", "psi0", "psi_tip", "x_tip", "grad_norm")
     finite = np.all([np.isfinite(np.asarray(getattr(res, f))) for f in fields], axis=0)
     finite &= np.all(np.isfinite(np.asarray(res.psi)), axis=1)
-    grad = jax.vmap(jax.grad(dd.energy), in_axes=(0, None, 0, None))(res.y, scene, p, mesh)
+    grad_e = jax.grad(dd.energy, argnums=3)
+    grad = jax.vmap(grad_e, in_axes=(None, 0, None, 0))(scene, p, mesh, res.y)
     finite_g = np.all(np.isfinite(np.asarray(grad)), axis=1)
     # a P1 whose tip reaches the next hair (x_tip >= D) is outside the model: analytic.equilibria
     # flags it as touching; the minimiser reports it as a valid state (see EXTREMES.md)
@@ -406,7 +407,7 @@ def _f32_inputs():
 
 def _hessians(scene, mesh, p, Y):
     def one(y, q):
-        return jax.hessian(dd.energy)(y, scene, q, mesh)
+        return jax.hessian(dd.energy, argnums=3)(scene, q, mesh, y)
 
     B = Y.shape[0]
     p = jax.tree.map(lambda a: jnp.broadcast_to(jnp.asarray(a, Y.dtype), (B,)), p)

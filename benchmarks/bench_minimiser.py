@@ -138,7 +138,7 @@ def timed(fn, repeats, stats=None):
 def energy_flat(mesh):
     def e(y, pv):
         p = HairParams(theta=pv[0], w=pv[1], D=pv[2], omega=pv[3], a_over_dy=pv[4])
-        return dd.energy(y, SCENE, p, mesh)
+        return dd.energy(SCENE, p, mesh, y)
 
     return e
 
@@ -262,7 +262,7 @@ def section_speed(n_points, n_baseline, repeats, batched_baselines=("optax", "ja
         f"compile {res['compile_seconds']:.2f} s; {mm.summary(ours)}"
     )
 
-    plain = jax.jit(lambda p, y: mm.solve_batch_plain(SCENE, mesh, p, y, opts))
+    plain = jax.jit(lambda p, y: mm.solve_batch_plain(SCENE, p, mesh, y, opts))
     rp, t_plain = timed(lambda: plain(params, y0), repeats)
     res["jaxhair_plain_vmap"] = {
         "per_point_us": t_plain / n_points * 1e6,

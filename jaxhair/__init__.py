@@ -8,6 +8,7 @@ call ``jax.config.update("jax_enable_x64", True)`` for double precision.
 
 from jaxhair import (
     analytic,
+    batching,
     boundaries,
     chain,
     closed_forms,
@@ -18,9 +19,11 @@ from jaxhair import (
     implicit,
     minimise,
     precision,
+    results,
     stability,
     sweep,
     units,
+    verdicts,
 )
 from jaxhair.analytic import (
     Equilibria,
@@ -67,11 +70,16 @@ from jaxhair.implicit import ImplicitSolution, implicit_y, minimise_differentiab
 from jaxhair.minimise import MinimiseResult, SolverOptions, default_options, failure_reason
 from jaxhair.params import HairParams, Scene, make_params
 from jaxhair.precision import Float32VerdictWarning
+from jaxhair.results import RESULTS, STATES, outcome, state_name
 from jaxhair.stability import Classification, classify, discrete_verdict_grid, free_hessian
+from jaxhair.verdicts import AnalyticVerdict, analytic_verdict_grid
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "RESULTS",
+    "STATES",
+    "AnalyticVerdict",
     "Classification",
     "Curve",
     "Equilibria",
@@ -86,7 +94,9 @@ __all__ = [
     "Shape",
     "SolverOptions",
     "analytic",
+    "analytic_verdict_grid",
     "anti_cassie_angle",
+    "batching",
     "boundaries",
     "buckling_w",
     "cassie_angle",
@@ -126,12 +136,15 @@ __all__ = [
     "mesh",
     "minimise",
     "minimise_differentiable",
+    "outcome",
     "precision",
     "psi_profile",
+    "results",
     "rigid_inclined_s0",
     "shape_failure_reason",
     "shape_fixed_s0",
     "stability",
+    "state_name",
     "suspended_energy",
     "suspended_limit",
     "sweep",
@@ -139,6 +152,7 @@ __all__ = [
     "units",
     "unzip_collapse_curve",
     "unzipped_energy",
+    "verdicts",
     "young_from_anti_cassie",
     "young_from_cassie",
 ]

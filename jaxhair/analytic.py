@@ -28,43 +28,76 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
+from jaxhair import results
+from jaxhair.batching import vectorize
 from jaxhair.elliptic import ellipe, ellipeinc, ellipj
-from jaxhair.params import HairParams, Scene, root_angle, wetting_angles
+from jaxhair.params import (
+    HairParams,
+    Scene,
+    check_s0,
+    root_angle,
+    validate_params,
+    wetting_angles,
+)
+from jaxhair.results import RESULTS
 from jaxhair.roots import solve_root
 
-# Reasons a shape solve can fail (bit flags, combined with |).
-SHAPE_OK = 0
-SHAPE_NO_ROOT = 1  # no root on the physical branch (e.g. hairs would overlap, D too small)
-SHAPE_SATURATED = 2  # u >= K(1 - 4 eps): the elliptic parameter m is not representable (w huge)
-SHAPE_NOT_FINITE = 4
+__all__ = [
+    "SHAPE_CLEARANCE",
+    "SHAPE_IMPRECISE",
+    "SHAPE_NOT_FINITE",
+    "SHAPE_NO_ROOT",
+    "SHAPE_OK",
+    "SHAPE_SATURATED",
+    "Equilibria",
+    "Geometry",
+    "Shape",
+    "check_doublet_clearance",
+    "collapsed_energy",
+    "equilibria",
+    "free_energy",
+    "hair_curve",
+    "hair_geometry",
+    "psi_profile",
+    "shape_energy",
+    "shape_failure_reason",
+    "shape_fixed_s0",
+    "shape_theta_eq",
+    "shape_x_extent",
+    "suspended_energy",
+    "theta_eq",
+    "unzipped_energy",
+]
+
+# Reasons a shape solve can fail (bit flags, combined with |): aliases of the one table,
+# jaxhair.results.RESULTS (same values as before).
+SHAPE_OK = RESULTS.successful
+# no root on the physical branch (e.g. hairs would overlap, D too small)
+SHAPE_NO_ROOT = RESULTS.shape_no_root
+SHAPE_SATURATED = RESULTS.shape_saturated  # u >= K(1 - 4 eps): m not representable (w huge)
+SHAPE_NOT_FINITE = RESULTS.nonfinite
 # Not a failure: the root is usable, but the shape equations hold only to ``Shape.residual``,
 # or 1 - m < sqrt(eps) is resolved only to eps / (1 - m) relative (m next to 1: floppy hairs).
-SHAPE_IMPRECISE = 8
+SHAPE_IMPRECISE = RESULTS.shape_imprecise
 # P1 only: the tip does not stay short of the next hair, D - int_{s0}^1 sin(psi) ds <= 0 (the P1
 # condition fixes only D cos(alpha), so a root can put the tip at or beyond the contact point's
 # vertical: the interface would have to run backwards or through the neighbour).
-SHAPE_CLEARANCE = 16
+SHAPE_CLEARANCE = RESULTS.shape_clearance
 
-_SHAPE_REASONS = {
-    SHAPE_NO_ROOT: "no physical root of the shape equations (hairs overlap or D too small)",
-    SHAPE_SATURATED: "elliptic parameter m within rounding of 1 (w (1 - s0) too large)",
-    SHAPE_NOT_FINITE: "non-finite value in the shape solution",
-    SHAPE_IMPRECISE: "imprecise: shape equations hold only to Shape.residual (m next to 1)",
-    SHAPE_CLEARANCE: "P1 tip at or beyond the next hair (D - int_s0^1 sin psi ds <= 0)",
-}
+_SHAPE_CODES = (SHAPE_NO_ROOT, SHAPE_SATURATED, SHAPE_NOT_FINITE, SHAPE_IMPRECISE, SHAPE_CLEARANCE)
+_SHAPE_REASONS = {c: results.message(c) for c in _SHAPE_CODES}
 
 # y = log(1 - m) is scanned on this many points, then refined by multisection rounds.
 _N_GRID = 8
 _N_ROUNDS = 16
 
 
-def shape_failure_reason(code) -> str:
-    """Readable text for a shape ``reason`` code (host side)."""
-    code = int(code)
-    if code == SHAPE_OK:
-        return "ok"
-    return "; ".join(text for bit, text in _SHAPE_REASONS.items() if code & bit)
+shape_failure_reason = results.decoder(
+    _SHAPE_CODES, ok="ok", unknown="unknown shape code", combined=True
+)
+shape_failure_reason.__doc__ = "Readable text for a shape ``reason`` code (host side)."
 
 
 class Shape(NamedTuple):
@@ -178,6 +211,28 @@ def _energy(sol: _Solution, s0, w, D, theta_shape):
     )
 
 
+def _from_shape(shape: Shape, s0, w) -> _Solution:
+    """The elliptic functions of a (possibly batched) shape at u = w (1 - s0), m = k^2."""
+    m = shape.k**2
+    sn, cn, dn, _ = ellipj(w * (1.0 - s0), m)
+    return _Solution(shape, m, sn, cn, dn)
+
+
+def shape_energy(shape: Shape, s0, w, D, theta_shape):
+    """F(s0) [gamma L] of a shape (corrected paper eq. freeEnergyExplicit, PHYSICS.md), with
+    m = k^2. The formula has one home, ``_energy``, which :func:`free_energy` and
+    :func:`equilibria` call with the solver's own m and this function (for
+    :mod:`jaxhair.design`) with m = k^2. Elementwise on batched shapes; no masking."""
+    return _energy(_from_shape(shape, s0, w), s0, w, D, theta_shape)
+
+
+def shape_x_extent(shape: Shape, s0, w):
+    """x(1) - x(s0) = int_{s0}^1 sin psi ds [L], the horizontal extent of the hair above the
+    contact point, in closed form (the one home of this formula; the P1 clearance test of the
+    shape solve and :mod:`jaxhair.design` use it). Elementwise on batched shapes."""
+    return _upper_dx(_from_shape(shape, s0, w), s0, w)
+
+
 def _broadcast_inputs(scene, params, s0):
     theta_shape, theta_pin = wetting_angles(scene, params)
     arrays = jnp.broadcast_arrays(
@@ -198,13 +253,20 @@ def shape_fixed_s0(scene: Scene, params: HairParams, s0) -> Shape:
     return _map(lambda *a: _solve_shape(scene.state, *a).shape, s0, w, D, omega)
 
 
+def shape_theta_eq(shape: Shape):
+    """The contact angle that makes a shape an equilibrium, ``theta_eq = pi - alpha + psi0``
+    [rad] (paper eq. young2DHair; the shape angle, Cassie angle in 3D). The one home of this
+    formula; no masking (callers decide what a failed shape gives)."""
+    return jnp.pi - shape.alpha + shape.psi0
+
+
 @partial(jax.jit, static_argnums=0)
 def theta_eq(scene: Scene, params: HairParams, s0):
     """Contact angle that makes ``s0`` an equilibrium, ``theta_eq = pi - alpha + psi0``
     (paper eq. young2DHair) [rad]. In 3D it is to be compared with the Cassie angle.
     NaN where the shape solve fails."""
     sh = shape_fixed_s0(scene, params, s0)
-    return jnp.where(sh.ok, jnp.pi - sh.alpha + sh.psi0, jnp.nan)
+    return jnp.where(sh.ok, shape_theta_eq(sh), jnp.nan)
 
 
 @partial(jax.jit, static_argnums=0)
@@ -280,6 +342,38 @@ def hair_geometry(scene: Scene, params: HairParams, s0) -> Geometry:
         return _geometry(_solve_shape(scene.state, s0_, w_, D_, om_), s0_, w_, om_)
 
     return _map(one, s0, w, D, omega)
+
+
+def check_doublet_clearance(scene: Scene, params: HairParams, s0):
+    """Raise ``ValueError`` if the facing hairs of a doublet overlap at contact point(s) ``s0``.
+
+    In P2 neighbours bend toward each other; the model holds only while the facing tips stay
+    apart, ``2 x_tip < D`` (x_tip from the exact shape, :func:`hair_geometry`).
+    The message names D, its value and the allowed range ``(2 x_tip, inf)`` at that point.
+    Host side (evaluates the analytic shape once); does nothing for P1 scenes or traced input.
+    """
+    if scene.state != "P2":
+        return
+    leaves = (params.theta, params.w, params.D, params.omega, params.a_over_dy, s0)
+    if any(isinstance(x, jax.core.Tracer) for x in leaves):
+        return
+    check_s0(s0)
+    validate_params(scene, params)
+    geo = hair_geometry(scene, params, s0)
+    x_tip = np.asarray(geo.x_tip, float)
+    D = np.broadcast_to(np.asarray(params.D, float), x_tip.shape)
+    w = np.broadcast_to(np.asarray(params.w, float), x_tip.shape)
+    s = np.broadcast_to(np.asarray(s0, float), x_tip.shape)
+    bad = np.isfinite(x_tip) & (2.0 * x_tip >= D)
+    if np.any(bad):
+        i = np.flatnonzero(bad.ravel())[0]
+        lim = 2.0 * x_tip.ravel()[i]
+        raise ValueError(
+            f"D = {float(D.ravel()[i])!r} is outside the allowed range ({lim:.6g}, inf) for the "
+            f"P2 doublet at w = {float(w.ravel()[i])!r}, s0 = {float(s.ravel()[i])!r}: the "
+            "facing tips overlap "
+            f"(2 x_tip = {lim:.6g} >= D)"
+        )
 
 
 def psi_profile(scene: Scene, params: HairParams, s0, s):
@@ -446,9 +540,4 @@ def equilibria(scene: Scene, params: HairParams, *, n_scan: int = 64, max_roots:
     return _map(one, theta_shape, theta_pin, w, D, omega)
 
 
-def _map(fun, *args):
-    """vmap a scalar function over the broadcast shape of ``args`` (flattened and restored)."""
-    shape = args[0].shape
-    flat = [a.reshape(-1) for a in args]
-    out = jax.vmap(fun)(*flat)
-    return jax.tree_util.tree_map(lambda o: o.reshape(shape + o.shape[1:]), out)
+_map = vectorize  # the one vectorising helper (jaxhair.batching)

@@ -23,15 +23,28 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jaxhair.analytic import shape_fixed_s0, theta_eq
+from jaxhair.analytic import shape_fixed_s0, shape_theta_eq, theta_eq
 from jaxhair.closed_forms import (
     anti_cassie_angle,
-    cassie_angle,
     young_from_anti_cassie,
     young_from_cassie,
+    young_from_cassie_clamped,
 )
 from jaxhair.params import HairParams, Scene
 from jaxhair.roots import solve_root
+
+__all__ = [
+    "Curve",
+    "collapse_curve",
+    "critical_point",
+    "depinning_curve",
+    "fold_curve",
+    "suspended_limit",
+    "unzip_collapse_curve",
+    "young_from_pin_angle",
+    "young_from_shape_angle",
+    "young_from_shape_angle_clamped",
+]
 
 
 class Curve(NamedTuple):
@@ -52,19 +65,12 @@ def young_from_shape_angle(scene: Scene, theta_shape, a_over_dy):
 
 
 def young_from_shape_angle_clamped(scene: Scene, theta_shape, a_over_dy):
-    """Like :func:`young_from_shape_angle`, but in 3D a shape angle below the smallest reachable
-    Cassie angle (``arccos(-1 + 2 pi a/Dy)``, reached at theta_Y = 0) maps to theta_Y = 0
-    instead of NaN. The clamp keeps a residual that uses theta_Y continuous (and finite) on both
-    sides of the reachable range, so a root bracket there is not lost; results must still be
-    checked with the unclamped map (a point of the clamped region is no equilibrium at all)."""
+    """Like :func:`young_from_shape_angle`, with the package's one clamp of the inverse Cassie
+    map in 3D (:func:`jaxhair.closed_forms.young_from_cassie_clamped`): a shape angle below the
+    smallest reachable Cassie angle maps to theta_Y = 0 instead of NaN."""
     if not scene.three_d:
         return theta_shape
-    # the inverse's bracket starts at eps (closed_forms._invert_increasing): clamp onto it
-    eps = jnp.finfo(jnp.result_type(theta_shape, float)).eps
-    t_min = cassie_angle(eps, a_over_dy)
-    reachable = theta_shape >= t_min
-    inverse = young_from_cassie(jnp.where(reachable, theta_shape, t_min), a_over_dy)
-    return jnp.where(reachable, inverse, 0.0)
+    return young_from_cassie_clamped(theta_shape, a_over_dy)
 
 
 def young_from_pin_angle(scene: Scene, theta_pin, a_over_dy):
@@ -126,7 +132,7 @@ def _collapse_core(scene: Scene, w, D, omega):
         p = _params(scene, w_, D, omega)
         s0 = jnp.zeros_like(w_)
         sh = shape_fixed_s0(scene, p, s0)
-        t = jnp.pi - sh.alpha + sh.psi0
+        t = shape_theta_eq(sh)
         return t, sh.alpha - sh.psi_tip, sh.ok & (_dteq_ds0(scene, p, s0) > 0)
 
     return jax.vmap(one)(w)
@@ -170,7 +176,7 @@ def depinning_curve(
     def margin(s0_, w_):
         p = _params(scene, w_, D, omega)
         sh = shape_fixed_s0(scene, p, s0_)
-        theta_y = young_from_shape_angle_clamped(scene, jnp.pi - sh.alpha + sh.psi0, a_over_dy)
+        theta_y = young_from_shape_angle_clamped(scene, shape_theta_eq(sh), a_over_dy)
         value = (sh.alpha - sh.psi_tip) - _pin_angle(scene, theta_y, a_over_dy)
         # a failed shape solve leaves finite garbage angles: never let it make a sign change
         return jnp.where(sh.ok, value, jnp.nan)

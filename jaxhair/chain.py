@@ -72,8 +72,45 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxhair import analytic
+from jaxhair.closed_forms import young_from_cassie
 from jaxhair.discrete import sincos
 from jaxhair.params import HairParams, Scene, wetting_angles
+
+__all__ = [
+    "ChainSpec",
+    "Contact",
+    "Gap",
+    "HairGeometry",
+    "HairLayout",
+    "Polished",
+    "Stability",
+    "bloch_hessian",
+    "bloch_spectrum",
+    "cell_blocks",
+    "chain_hessian",
+    "chain_wavenumbers",
+    "edge_spectra",
+    "edges_at_contact",
+    "encode_hair",
+    "energy",
+    "from_analytic",
+    "geometry",
+    "node_arclengths",
+    "p1_spec",
+    "p2_spec",
+    "periodic_stability",
+    "pinning",
+    "polish",
+    "polish_at_contacts",
+    "q1_spec",
+    "replicate",
+    "stability",
+    "stability_at_contact",
+    "stability_at_theta",
+    "u_spec",
+    "verdict",
+    "wavenumbers",
+]
 
 Contact = Literal["tip", "free"]
 
@@ -661,8 +698,8 @@ def _young(spec: ChainSpec, theta_shape, params):
     """Young angle whose shape angle is ``theta_shape`` (itself in 2D, Cassie inverse in 3D)."""
     if not spec.three_d:
         return theta_shape
-    from jaxhair.closed_forms import young_from_cassie
-
+    # unclamped on purpose: a shape angle below the reachable Cassie range has no Young angle
+    # (NaN), and a stability verdict there would be meaningless
     return young_from_cassie(theta_shape, params.a_over_dy)
 
 

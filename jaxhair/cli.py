@@ -14,6 +14,16 @@ import sys
 import time
 from pathlib import Path
 
+__all__ = [
+    "DEG",
+    "cmd_boundaries",
+    "cmd_phase",
+    "cmd_point",
+    "cmd_reproduce",
+    "cmd_shape",
+    "main",
+]
+
 DEG = math.pi / 180.0
 
 
@@ -111,7 +121,7 @@ def _discrete_point(scene, p, eq, n_segments):
         y0 = discrete.initial_guess(scene, p, mesh, s0_start)
     options = dataclasses.replace(minimise.default_options(), hessian_check="none")
     res = minimise.minimise(scene, p, mesh, y0, options=options)
-    cl = stability.classify(scene, p, res, mesh)
+    cl = stability.classify(scene, p, mesh, res)
     return {
         "state": stability.state_name(cl.state),
         "s0": _num(cl.s0),
@@ -122,6 +132,9 @@ def _discrete_point(scene, p, eq, n_segments):
         "metastable": bool(cl.metastable),
         "pinned": bool(cl.pinned),
         "reason": stability.reason_text(cl.reason, cl.failure),
+        # where the system is or goes (jaxhair.results.outcome): the state if metastable,
+        # C if depinned, the interior state if it leaves a bound, else "none"
+        "outcome": stability.state_name(cl.outcome),
         "n_segments": n_segments,
     }
 
@@ -154,10 +167,12 @@ def cmd_point(args):
                 "pinned": bool(eq.pinned[i]),
             }
         )
+    found = _discrete_point(scene, p, eq, args.n)
     out = {
         "analytic": rows,
         "suspended_metastable": bool(eq.suspended_metastable),
-        "discrete": _discrete_point(scene, p, eq, args.n),
+        "discrete": found,
+        "outcome": found["outcome"],
     }
     print(json.dumps(out) if args.json else json.dumps(out, indent=2))
 
@@ -183,7 +198,7 @@ def cmd_phase(args):
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from jaxhair import minimise, stability, sweep
+    from jaxhair import minimise, results, stability, sweep
     from jaxhair.figures import phase_boundaries, plot_phase_boundaries, write_figure
     from jaxhair.params import Scene
 
@@ -230,6 +245,8 @@ def cmd_phase(args):
     params = {k: getattr(args, k) for k in ("state", "D", "omega", "three_d", "a_over_dy")}
     params.update(grid=[n_theta, n_w], theta_min=args.theta_min, theta_max=args.theta_max)
     params.update(w_max=args.w_max, source="analytic verdict grid + analytic boundaries")
+    # the "outcome" arrays (and "discrete_outcome") are state codes: where the system is or goes
+    params.update(outcome_names={str(c): results.state_name(c) for c in range(8)})
     if args.discrete:
         ana = verdict["partial_metastable"]
         dis = verdict["discrete_partial_metastable"]

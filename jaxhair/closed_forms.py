@@ -13,28 +13,31 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
+from jaxhair.batching import vectorize
 from jaxhair.elliptic import ellipk, ellipkinc
+from jaxhair.params import anti_cassie_angle, cassie_angle  # their home: params.wetting_angles
 from jaxhair.roots import solve_root
+
+__all__ = [
+    "anti_cassie_angle",
+    "buckling_w",
+    "cassie_angle",
+    "critical_w",
+    "cusp",
+    "depinning_rhs",
+    "depinning_w",
+    "laplace_beta",
+    "rigid_inclined_s0",
+    "young_from_anti_cassie",
+    "young_from_cassie",
+    "young_from_cassie_clamped",
+]
 
 
 def critical_w(D):
     """Critical point of the P1 <-> F transition at theta = 90 deg: ``w0 = sqrt(L/D)``
     (paper eq. criticalPoint). ``D`` in units of L."""
     return jnp.sqrt(1.0 / jnp.asarray(D))
-
-
-def cassie_angle(theta_y, a_over_dy):
-    """Cassie angle of the wetted part of a 3D hair row (paper eq. hairCassie) [rad]:
-    ``cos theta_C = -1 + 2 (a/Dy) [sin theta_Y + (pi - theta_Y) cos theta_Y]``."""
-    c = -1.0 + 2.0 * a_over_dy * (jnp.sin(theta_y) + (jnp.pi - theta_y) * jnp.cos(theta_y))
-    return jnp.arccos(jnp.clip(c, -1.0, 1.0))
-
-
-def anti_cassie_angle(theta_y, a_over_dy):
-    """Anti-Cassie angle used in the 3D pinning test (paper eq. hairantiCassie) [rad]:
-    ``cos theta_bar_C = 1 - 2 (a/Dy) [sin theta_Y - theta_Y cos theta_Y]``."""
-    c = 1.0 - 2.0 * a_over_dy * (jnp.sin(theta_y) - theta_y * jnp.cos(theta_y))
-    return jnp.arccos(jnp.clip(c, -1.0, 1.0))
 
 
 def young_from_cassie(theta_c, a_over_dy):
@@ -50,6 +53,22 @@ def young_from_anti_cassie(theta_bar, a_over_dy):
     return _invert_increasing(anti_cassie_angle, theta_bar, a_over_dy)
 
 
+def young_from_cassie_clamped(theta_c, a_over_dy):
+    """:func:`young_from_cassie` with the package's one clamp: a Cassie angle below the smallest
+    reachable one (``cassie_angle(eps)``, i.e. ``arccos(-1 + 2 pi a/Dy)`` to rounding, reached
+    at theta_Y = 0) maps to theta_Y = 0 instead of NaN. There the anti-Cassie pinning angle is
+    0, so the tip is never pinned; the clamp keeps residuals that use theta_Y finite and
+    continuous on both sides of the reachable range (a root bracket there is not lost, and
+    gradients stay finite). A point of the clamped region is no equilibrium: check results
+    with the unclamped map."""
+    # the inverse's bracket starts at eps (_invert_increasing): clamp onto it
+    eps = jnp.finfo(jnp.result_type(theta_c, float)).eps
+    t_min = cassie_angle(eps, a_over_dy)
+    reachable = theta_c >= t_min
+    inverse = young_from_cassie(jnp.where(reachable, theta_c, t_min), a_over_dy)
+    return jnp.where(reachable, inverse, 0.0)
+
+
 @partial(jax.jit, static_argnums=0)
 def _invert_increasing(angle_fn, target, a_over_dy):
     target, a_over_dy = jnp.broadcast_arrays(jnp.asarray(target), jnp.asarray(a_over_dy))
@@ -61,7 +80,7 @@ def _invert_increasing(angle_fn, target, a_over_dy):
         reachable = (tc >= angle_fn(lo, a)) & (tc <= angle_fn(hi, a))
         return jnp.where(reachable, root.x, jnp.nan)
 
-    return _vectorize(one, target, a_over_dy)
+    return vectorize(one, target, a_over_dy)
 
 
 def rigid_inclined_s0(theta, D, omega):
@@ -119,7 +138,7 @@ def depinning_w(theta, D, w_max=50.0):
         ok = root.found & (th < 0.5 * jnp.pi)
         return jnp.where(ok, root.x, jnp.nan)
 
-    return _vectorize(one, theta, D)
+    return vectorize(one, theta, D)
 
 
 @jax.jit
@@ -140,13 +159,4 @@ def cusp(D):
         th = jnp.where(root.found, root.x, jnp.nan)
         return th, 2.0 / (d * jnp.sqrt(jnp.cos(th)))
 
-    return _vectorize(one, D)
-
-
-def _vectorize(fun, *args):
-    """Apply a scalar function elementwise over broadcast arrays (vmap over a flat batch)."""
-    args = jnp.broadcast_arrays(*[jnp.asarray(a) for a in args])
-    shape = args[0].shape
-    flat = [a.reshape(-1) for a in args]
-    out = jax.vmap(fun)(*flat)
-    return jax.tree_util.tree_map(lambda o: o.reshape(shape), out)
+    return vectorize(one, D)

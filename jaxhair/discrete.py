@@ -54,6 +54,25 @@ import jax.numpy as jnp
 
 from jaxhair.params import HairParams, Scene, check_segments, root_angle, wetting_angles
 
+__all__ = [
+    "RULES",
+    "Mesh",
+    "Observables",
+    "contact_height",
+    "encode",
+    "energy",
+    "free_variables",
+    "initial_guess",
+    "mesh",
+    "node_angles",
+    "node_arclengths",
+    "observables",
+    "positions",
+    "prolong",
+    "sincos",
+    "split",
+]
+
 RULES = ("trapezoid", "midpoint", "exact")
 
 
@@ -179,7 +198,7 @@ def _sincos_jvp(primals, tangents):
     return (s, c), (c * dx, -s * dx)
 
 
-def split(y, mesh: Mesh):
+def split(mesh: Mesh, y):
     """Split ``y`` into ``(zeta, q_lower, q_upper)``."""
     return y[0], y[1 : 1 + mesh.n_lower], y[1 + mesh.n_lower :]
 
@@ -189,7 +208,7 @@ def contact_height(y):
     return jnp.sin(y[0]) ** 2
 
 
-def free_variables(y, mesh: Mesh, end_tol):
+def free_variables(mesh: Mesh, y, end_tol):
     """(free, end) of configuration ``y``: free[i] is False for the variables fixed at an end of
     s0; end is 0 (interior), -1 (s0 <= end_tol: zeta and the lower curvatures, whose segments
     have zero length, fixed) or +1 (s0 >= 1 - end_tol: zeta and the upper curvatures)."""
@@ -204,25 +223,25 @@ def free_variables(y, mesh: Mesh, end_tol):
     return ~fixed, end
 
 
-def _increments(y, mesh: Mesh):
+def _increments(mesh: Mesh, y):
     """Angle increments psi_{i+1} - psi_i of the lower and upper segments, and h1, h2."""
-    zeta, q_lo, q_up = split(y, mesh)
+    zeta, q_lo, q_up = split(mesh, y)
     sz, cz = sincos(zeta)
     d_lo = q_lo * (sz / math.sqrt(mesh.n_lower))  # q sqrt(h1), analytic in zeta
     d_up = q_up * (cz / math.sqrt(mesh.n_upper))
     return d_lo, d_up, sz * sz / mesh.n_lower, cz * cz / mesh.n_upper
 
 
-def node_angles(y, scene: Scene, params: HairParams, mesh: Mesh):
+def node_angles(scene: Scene, params: HairParams, mesh: Mesh, y):
     """psi at the N + 1 nodes (root first) [rad]; psi(0) = Omega (no Omega term if untilted)."""
-    d_lo, d_up, _, _ = _increments(y, mesh)
+    d_lo, d_up, _, _ = _increments(mesh, y)
     psi = jnp.concatenate([jnp.zeros((1,), y.dtype), jnp.cumsum(jnp.concatenate([d_lo, d_up]))])
     if scene.tilted:
         psi = psi + root_angle(scene, params)
     return psi
 
 
-def node_arclengths(y, mesh: Mesh):
+def node_arclengths(mesh: Mesh, y):
     """Arc length of the N + 1 nodes; node ``n_lower`` is s0 exactly, the last is 1."""
     s0 = contact_height(y)
     t_lo = jnp.arange(mesh.n_lower + 1, dtype=y.dtype) / mesh.n_lower
@@ -253,10 +272,10 @@ def _segment_sums(psi, dpsi, rule, need_z=True):
     return sx, sz
 
 
-def _upper_chord(y, scene, params, mesh, need_z=True):
+def _upper_chord(scene, params, mesh, y, need_z=True):
     """(dx, dz) = r(1) - r(s0), plus the node angles."""
-    psi = node_angles(y, scene, params, mesh)
-    _, d_up, _, h2 = _increments(y, mesh)
+    psi = node_angles(scene, params, mesh, y)
+    _, d_up, _, h2 = _increments(mesh, y)
     up = psi[mesh.n_lower :]
     sx, sz = _segment_sums(up, d_up, mesh.rule, need_z)
     return h2 * sx, (h2 * sz if need_z else None), psi
@@ -281,7 +300,7 @@ def _interface_length(dx, dz, scene, params):
     return params.D - dx
 
 
-def energy(y, scene: Scene, params: HairParams, mesh: Mesh):
+def energy(scene: Scene, params: HairParams, mesh: Mesh, y):
     """Discrete free energy per hair (units gamma L; gamma Dy L in 3D), relative to F.
 
     Paper eq. freeEnergyZeroP (2D) and eq. freeEnergyZeroP3Db (3D, theta -> theta_Cassie via
@@ -294,20 +313,20 @@ def energy(y, scene: Scene, params: HairParams, mesh: Mesh):
     q = y[1:]
     bending = 0.5 * jnp.sum(q * q) / params.w**2
     wetting = -(jnp.cos(y[0]) ** 2) * jnp.cos(theta_shape)  # -(1 - s0) cos(theta)
-    dx, dz, _ = _upper_chord(y, scene, params, mesh, need_z=scene.state == "P1")
+    dx, dz, _ = _upper_chord(scene, params, mesh, y, need_z=scene.state == "P1")
     return bending + wetting + _interface_excess(dx, dz, scene, params)
 
 
-def observables(y, scene: Scene, params: HairParams, mesh: Mesh) -> Observables:
+def observables(scene: Scene, params: HairParams, mesh: Mesh, y) -> Observables:
     """Derived quantities of configuration ``y`` (one point; vmap for batches)."""
     _, theta_pin = wetting_angles(scene, params)
-    dx, dz, psi = _upper_chord(y, scene, params, mesh, need_z=True)
+    dx, dz, psi = _upper_chord(scene, params, mesh, y, need_z=True)
     lam = _interface_length(dx, dz, scene, params)
     if scene.state == "P1":
         alpha = jnp.arctan2(params.D - dx, -dz)
     else:
         alpha = jnp.full_like(dx, 0.5 * math.pi)
-    d_lo, _, h1, _ = _increments(y, mesh)
+    d_lo, _, h1, _ = _increments(mesh, y)
     # below s0 psi is linear at a minimum: integrate that arc exactly whatever the rule
     lo_x, _ = _segment_sums(psi[: mesh.n_lower + 1], d_lo, "exact", need_z=False)
     x_tip = h1 * lo_x + dx
@@ -342,14 +361,14 @@ def _segment_vectors(psi, dpsi, rule):
     return s_m * wgt, c_m * wgt
 
 
-def positions(y, scene: Scene, params: HairParams, mesh: Mesh):
+def positions(scene: Scene, params: HairParams, mesh: Mesh, y):
     """Node positions ``(x, z)`` (each N + 1 long, root at the origin), lengths in L.
 
     Above s0 the segments use the mesh's rule (the geometry the energy sees); below s0, where
     psi is linear at a minimum, the circular arc is integrated exactly.
     """
-    psi = node_angles(y, scene, params, mesh)
-    d_lo, d_up, h1, h2 = _increments(y, mesh)
+    psi = node_angles(scene, params, mesh, y)
+    d_lo, d_up, h1, h2 = _increments(mesh, y)
     n1 = mesh.n_lower
     lx, lz = _segment_vectors(psi[: n1 + 1], d_lo, "exact")
     ux, uz = _segment_vectors(psi[n1:], d_up, mesh.rule)
@@ -359,7 +378,7 @@ def positions(y, scene: Scene, params: HairParams, mesh: Mesh):
     return jnp.concatenate([zero, jnp.cumsum(ex)]), jnp.concatenate([zero, jnp.cumsum(ez)])
 
 
-def encode(psi, s0, scene: Scene, params: HairParams, mesh: Mesh):
+def encode(scene: Scene, params: HairParams, mesh: Mesh, psi, s0):
     """Variables ``y`` for node angles ``psi`` (N + 1, root first) at contact height ``s0``.
 
     The root value psi[0] is ignored (it is clamped to Omega). At s0 = 0 (or 1) the lower (upper)
@@ -389,19 +408,19 @@ def initial_guess(scene: Scene, params: HairParams, mesh: Mesh, s0=0.5, psi_fn=N
     zeta = jnp.arcsin(jnp.sqrt(jnp.clip(s0, 0.0, 1.0)))
     if psi_fn is None:
         return jnp.concatenate([zeta[None], jnp.zeros((mesh.n_segments,), dtype)])
-    s = node_arclengths(zeta[None], mesh)
-    return encode(psi_fn(s), s0, scene, params, mesh)
+    s = node_arclengths(mesh, zeta[None])
+    return encode(scene, params, mesh, psi_fn(s), s0)
 
 
-def prolong(y, scene: Scene, params: HairParams, coarse: Mesh, fine: Mesh):
+def prolong(scene: Scene, params: HairParams, coarse: Mesh, fine: Mesh, y):
     """Interpolate a solution on ``coarse`` to a starting point on ``fine`` (same s0).
 
     psi is piecewise linear on the coarse mesh, so sampling it at the fine nodes reproduces the
     coarse configuration whenever the fine nodes include the coarse ones.
     """
-    psi_c = node_angles(y, scene, params, coarse)
-    s_c = node_arclengths(y, coarse)
-    s_f = node_arclengths(y, fine)
+    psi_c = node_angles(scene, params, coarse, y)
+    s_c = node_arclengths(coarse, y)
+    s_f = node_arclengths(fine, y)
     # At s0 = 0 (1) the lower (upper) nodes coincide, but psi is constant across them there.
     psi_f = jnp.interp(s_f, s_c, psi_c)
-    return encode(psi_f, contact_height(y), scene, params, fine)
+    return encode(scene, params, fine, psi_f, contact_height(y))

@@ -32,6 +32,15 @@ import numpy as np
 from jaxhair import discrete, minimise
 from jaxhair.params import HairParams, Scene
 
+__all__ = [
+    "FIELDS",
+    "ExtrapolatedResult",
+    "level_meshes",
+    "observed_order",
+    "richardson",
+    "solve",
+]
+
 FIELDS = ("energy", "s0", "alpha", "psi0", "psi_tip")
 
 
@@ -196,4 +205,4 @@ def _transfer(scene, params, coarse, fine, y):
 
 @partial(jax.jit, static_argnums=(0, 1, 2))
 def _prolong_batch(scene, coarse, fine, y, params):
-    return jax.vmap(lambda yy, p: discrete.prolong(yy, scene, p, coarse, fine))(y, params)
+    return jax.vmap(lambda yy, p: discrete.prolong(scene, p, coarse, fine, yy))(y, params)

@@ -15,6 +15,7 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 
+import jaxhair
 from jaxhair import analytic, boundaries
 from jaxhair.params import HairParams, Scene
 
@@ -227,8 +228,6 @@ def write_figure(fig, out_dir, name, data, params):
     """Save ``name.png``, ``name.npz`` (flattened data) and ``name.json`` (parameters) in
     ``out_dir``, writing each to a temporary file first so an interrupted run leaves no
     partial file behind."""
-    from jaxhair import __version__
-
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     flat = {}
@@ -238,7 +237,7 @@ def write_figure(fig, out_dir, name, data, params):
         ".npz": lambda f: np.savez(f, **flat),
         ".json": lambda f: f.write(
             json.dumps(
-                {"figure": name, "jaxhair_version": __version__, **params}, indent=2
+                {"figure": name, "jaxhair_version": jaxhair.__version__, **params}, indent=2
             ).encode()
         ),
     }

@@ -60,8 +60,9 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jaxhair import discrete, minimise
+from jaxhair import discrete, minimise, results
 from jaxhair.params import HairParams, Scene, wetting_angles
+from jaxhair.results import RESULTS
 
 __all__ = [
     "END_TOL",
@@ -93,48 +94,39 @@ the point is off by ~r/lambda and the derivative by ~r |E'''| / lambda^2 relativ
 1e-4 for r <= 1e-7 and lambda >~ 1e-1."""
 
 # Reason bits (combined with |): derivatives are NaN for NEAR_FOLD, NOT_STATIONARY, NOT_FINITE.
-IMPLICIT_OK = 0
-IMPLICIT_NEAR_FOLD = 1
-IMPLICIT_NOT_STATIONARY = 2
-IMPLICIT_NOT_FINITE = 4
-IMPLICIT_SADDLE = 8  # warning only: the derivative of a saddle is regular and returned
+# Aliases of the one table, jaxhair.results.RESULTS.
+IMPLICIT_OK = RESULTS.successful
+IMPLICIT_NEAR_FOLD = RESULTS.near_fold
+IMPLICIT_NOT_STATIONARY = RESULTS.not_stationary
+IMPLICIT_NOT_FINITE = RESULTS.nonfinite
+IMPLICIT_SADDLE = RESULTS.saddle  # warning only: the derivative of a saddle is regular and returned
 
-_REASONS = {
-    IMPLICIT_NEAR_FOLD: "near a fold: |d theta_eq/d s0| or the shape curvature below fold_tol "
-    "(derivatives NaN)",
-    IMPLICIT_NOT_STATIONARY: "y is not stationary (|grad E| > STATIONARY_TOL): not a converged "
-    "solution (derivatives NaN)",
-    IMPLICIT_NOT_FINITE: "non-finite energy, gradient or Hessian (derivatives NaN)",
-    IMPLICIT_SADDLE: "a saddle, not a minimum (smallest Hessian eigenvalue < 0); derivatives "
-    "are those of the stationary point",
-}
+_CODES = (IMPLICIT_NEAR_FOLD, IMPLICIT_NOT_STATIONARY, IMPLICIT_NOT_FINITE, IMPLICIT_SADDLE)
+_REASONS = {c: results.message(c) for c in _CODES}
 
-
-def implicit_reason(code) -> str:
-    """Readable text for a ``reason`` code of :class:`ImplicitSolution` (host side)."""
-    code = int(code)
-    if code == IMPLICIT_OK:
-        return "ok"
-    return "; ".join(text for bit, text in _REASONS.items() if code & bit)
+implicit_reason = results.decoder(_CODES, ok="ok", unknown="unknown implicit code", combined=True)
+implicit_reason.__doc__ = (
+    "Readable text for a ``reason`` code of :class:`ImplicitSolution` (host side)."
+)
 
 
-def energy_hessian(scene: Scene, mesh: discrete.Mesh, params: HairParams, y):
+def energy_hessian(scene: Scene, params: HairParams, mesh: discrete.Mesh, y):
     """Hessian d^2 E/dy^2 of :func:`jaxhair.discrete.energy` [gamma L per unit y^2], (n, n).
 
     Dense, by forward-over-reverse autodiff (n = mesh.n_vars, ~N gradient costs).
     """
-    return jax.hessian(discrete.energy)(y, scene, params, mesh)
+    return jax.hessian(discrete.energy, argnums=3)(scene, params, mesh, y)
 
 
-def free_mask(y, mesh: discrete.Mesh, end_tol=END_TOL):
+def free_mask(mesh: discrete.Mesh, y, end_tol=END_TOL):
     """(free, end) of ``y``: :func:`jaxhair.discrete.free_variables` with this module's
     default ``end_tol``."""
-    return discrete.free_variables(y, mesh, end_tol)
+    return discrete.free_variables(mesh, y, end_tol)
 
 
 def _snap(y, mesh, end_tol):
     """y with zeta set exactly onto its end (s0 = 0 or 1) and the zero-length curvatures to 0."""
-    free, end = free_mask(y, mesh, end_tol)
+    free, end = free_mask(mesh, y, end_tol)
     # the nearest multiple of pi/2 (s0 = sin^2 zeta is pi-periodic; keeping the branch keeps
     # the signs of sin zeta and cos zeta, i.e. of the segment increments)
     zeta = jnp.where(end != 0, 0.5 * math.pi * jnp.round(y[0] / (0.5 * math.pi)), y[0])
@@ -153,9 +145,9 @@ class _Analysis(NamedTuple):
     reason: jax.Array
 
 
-def _analyse(scene, mesh, params, y, H, g, fold_tol, end_tol):
+def _analyse(scene, params, mesh, y, H, g, fold_tol, end_tol):
     """Flags from the Hessian H and gradient g at y (see the module docstring)."""
-    free, end = free_mask(y, mesh, end_tol)
+    free, end = free_mask(mesh, y, end_tol)
     fq = free.at[0].set(False)  # the free curvatures
     # K_q on the free curvatures, with the fixed ones replaced by the bending value 1/w^2 so that
     # they neither couple nor set the smallest eigenvalue
@@ -202,10 +194,10 @@ def _y_of_p_jvp(scene, mesh, primals, tangents):
     y = _y_of_p(scene, mesh, params, y_star, free, bad)
 
     def grad_y(p):
-        return jax.grad(discrete.energy)(y, scene, p, mesh)
+        return jax.grad(discrete.energy, argnums=3)(scene, p, mesh, y)
 
     _, b = jax.jvp(grad_y, (params,), (dparams,))
-    H = energy_hessian(scene, mesh, params, y)
+    H = energy_hessian(scene, params, mesh, y)
     mfree = free[:, None] & free[None, :]
     A = jnp.where(mfree, H, 0.0) + jnp.diag(jnp.where(free, 0.0, 1.0))
     rhs = jnp.where(free, -b, 0.0)
@@ -216,24 +208,24 @@ def _y_of_p_jvp(scene, mesh, primals, tangents):
     return y, jnp.where(bad, jnp.nan, dy)
 
 
-def _prepare(scene, mesh, params, y_star, fold_tol, end_tol):
+def _prepare(scene, params, mesh, y_star, fold_tol, end_tol):
     """Snapped constant y_star, its Hessian analysis and Hessian (no derivatives)."""
     sg = jax.lax.stop_gradient
     ys = _snap(sg(jnp.asarray(y_star)), mesh, end_tol)
     ps = jax.tree.map(sg, params)
-    H = energy_hessian(scene, mesh, ps, ys)
-    g = jax.grad(discrete.energy)(ys, scene, ps, mesh)
-    return ys, _analyse(scene, mesh, ps, ys, H, g, fold_tol, end_tol), H
+    H = energy_hessian(scene, ps, mesh, ys)
+    g = jax.grad(discrete.energy, argnums=3)(scene, ps, mesh, ys)
+    return ys, _analyse(scene, ps, mesh, ys, H, g, fold_tol, end_tol), H
 
 
-def _attach(scene, mesh, params, ys, an):
+def _attach(scene, params, mesh, ys, an):
     return _y_of_p(scene, mesh, params, ys, an.free, (an.reason & _NAN_BITS) != 0)
 
 
 def implicit_y(
     scene: Scene,
-    mesh: discrete.Mesh,
     params: HairParams,
+    mesh: discrete.Mesh,
     y_star,
     *,
     fold_tol=FOLD_TOL,
@@ -249,20 +241,20 @@ def implicit_y(
     flags). One point (scalar parameter leaves); vmap for batches. ``fold_tol`` and ``end_tol``
     may be traced (no recompilation when they change).
     """
-    ys, an, _ = _prepare(scene, mesh, params, y_star, fold_tol, end_tol)
-    return _attach(scene, mesh, params, ys, an)
+    ys, an, _ = _prepare(scene, params, mesh, y_star, fold_tol, end_tol)
+    return _attach(scene, params, mesh, ys, an)
 
 
 @partial(jax.custom_jvp, nondiff_argnums=(0, 1))
 def _envelope_energy(scene, mesh, params, y):
-    return discrete.energy(y, scene, params, mesh)
+    return discrete.energy(scene, params, mesh, y)
 
 
 @_envelope_energy.defjvp
 def _envelope_energy_jvp(scene, mesh, primals, tangents):
     params, y = primals
     dparams, _ = tangents  # envelope theorem: grad_y E = 0 at a minimiser, the y tangent drops
-    return jax.jvp(lambda p: discrete.energy(y, scene, p, mesh), (params,), (dparams,))
+    return jax.jvp(lambda p: discrete.energy(scene, p, mesh, y), (params,), (dparams,))
 
 
 class ImplicitSolution(NamedTuple):
@@ -308,8 +300,8 @@ class ImplicitSolution(NamedTuple):
 
 def solution(
     scene: Scene,
-    mesh: discrete.Mesh,
     params: HairParams,
+    mesh: discrete.Mesh,
     y_star,
     *,
     fold_tol=FOLD_TOL,
@@ -321,9 +313,9 @@ def solution(
     One point (scalar leaves), pure, jit/vmap-able; see :class:`ImplicitSolution` and the module
     docstring for the derivative rules, the end handling and the fold flag.
     """
-    ys, an, H0 = _prepare(scene, mesh, params, y_star, fold_tol, end_tol)
-    y = _attach(scene, mesh, params, ys, an)
-    ob = discrete.observables(y, scene, params, mesh)
+    ys, an, H0 = _prepare(scene, params, mesh, y_star, fold_tol, end_tol)
+    y = _attach(scene, params, mesh, ys, an)
+    ob = discrete.observables(scene, params, mesh, y)
     # smallest eigenvalue as v^T H(y(p), p) v with the eigenvector v of H(y*) held fixed: the
     # value is lambda_min, its first derivative v^T dH v is exact for a simple eigenvalue
     # (second derivatives would miss the eigenvector's rotation), and it costs one
@@ -332,7 +324,7 @@ def solution(
     v = vecs[:, 0]
 
     def grad_y(yy):
-        return jax.grad(discrete.energy)(yy, scene, params, mesh)
+        return jax.grad(discrete.energy, argnums=3)(scene, params, mesh, yy)
 
     lam = v @ jax.jvp(grad_y, (y,), (v,))[1]
     return ImplicitSolution(
@@ -370,5 +362,5 @@ def minimise_differentiable(
     options = minimise.default_options() if options is None else options
     ps = jax.tree.map(jax.lax.stop_gradient, params)
     res = minimise.minimise_point(scene, ps, mesh, y0, s0=s0, options=options)
-    sol = solution(scene, mesh, params, res.y, fold_tol=fold_tol, end_tol=options.end_tol)
+    sol = solution(scene, params, mesh, res.y, fold_tol=fold_tol, end_tol=options.end_tol)
     return res, sol

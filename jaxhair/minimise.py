@@ -43,55 +43,82 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxhair import discrete, precision
+from jaxhair import discrete, precision, results
 from jaxhair.params import HairParams, Scene, check_s0, validate_params
+from jaxhair.results import RESULTS, STATES
+
+__all__ = [
+    "COARSE_MESH",
+    "FAILURES",
+    "HAIRS_TOUCH",
+    "LEVELS_DISAGREE",
+    "LINESEARCH",
+    "MAX_ITER",
+    "NONFINITE",
+    "NOT_MINIMUM",
+    "OK",
+    "STATE_C",
+    "STATE_F",
+    "STATE_NAMES",
+    "STATE_NONE",
+    "STATE_P1",
+    "STATE_P2",
+    "STATE_U",
+    "TRACE_COUNT",
+    "Iterate",
+    "Memory",
+    "MinimiseResult",
+    "RawSolution",
+    "SolverOptions",
+    "default_options",
+    "empty_state",
+    "failure_reason",
+    "minimise",
+    "minimise_batch",
+    "minimise_point",
+    "solve_batch_plain",
+    "solve_batch_queue",
+    "state_name",
+    "step",
+    "summary",
+]
 
 # ---------------------------------------------------------------- codes
+# Aliases of the one table (jaxhair.results): the failure codes of MinimiseResult.failure.
 
-OK = 0
-MAX_ITER = 1
-LINESEARCH = 2
-NONFINITE = 3
-COARSE_MESH = 4
-HAIRS_TOUCH = 5
-NOT_MINIMUM = 6
-LEVELS_DISAGREE = 7
+OK = RESULTS.successful
+MAX_ITER = RESULTS.max_iter
+LINESEARCH = RESULTS.linesearch
+NONFINITE = RESULTS.nonfinite
+COARSE_MESH = RESULTS.coarse_mesh
+HAIRS_TOUCH = RESULTS.hairs_touch
+NOT_MINIMUM = RESULTS.not_minimum
+LEVELS_DISAGREE = RESULTS.levels_disagree
+FAILURES = (
+    OK,
+    MAX_ITER,
+    LINESEARCH,
+    NONFINITE,
+    COARSE_MESH,
+    HAIRS_TOUCH,
+    NOT_MINIMUM,
+    LEVELS_DISAGREE,
+)
+_FAILURES = {c: results.message(c, ok="converged") for c in FAILURES}
 
-_FAILURES = {
-    OK: "converged",
-    MAX_ITER: "iteration or evaluation budget exhausted before the gradient-norm target",
-    LINESEARCH: "line search failed to decrease the energy, even from steepest descent",
-    NONFINITE: "energy or gradient not finite (invalid parameters or starting point?)",
-    COARSE_MESH: "a segment turns by more than pi/2: mesh far too coarse, refine it",
-    HAIRS_TOUCH: "hairs touch (P2: 2 x_tip >= D; P1: tip beyond the next hair's contact point)",
-    NOT_MINIMUM: "stationary but not a minimum (the second-order test failed)",
-    LEVELS_DISAGREE: "meshes of an extrapolation disagree on the state (or one failed)",
-}
+STATE_NONE = STATES.none
+STATE_P1 = STATES.P1
+STATE_P2 = STATES.P2
+STATE_F = STATES.F
+STATE_C = STATES.C
+STATE_U = STATES.U
+STATE_NAMES = {c: results.state_name(c) for c in range(6)}
 
-STATE_NONE = 0
-STATE_P1 = 1
-STATE_P2 = 2
-STATE_F = 3
-STATE_C = 4
-STATE_U = 5
-STATE_NAMES = {
-    STATE_NONE: "none",
-    STATE_P1: "P1",
-    STATE_P2: "P2",
-    STATE_F: "F",
-    STATE_C: "C",
-    STATE_U: "U",
-}
-
-
-def failure_reason(code) -> str:
-    """Readable text for a failure code (host side)."""
-    return _FAILURES.get(int(code), f"unknown failure code {int(code)}")
-
-
-def state_name(code) -> str:
-    """Readable label for a state code (host side): P1, P2, F, C, U or none."""
-    return STATE_NAMES.get(int(code), f"unknown state code {int(code)}")
+failure_reason = results.decoder(
+    FAILURES, ok="converged", unknown="unknown failure code", combined=False
+)
+failure_reason.__doc__ = "Readable text for a failure code (host side)."
+state_name = results.state_name
 
 
 # ---------------------------------------------------------------- options and state
@@ -386,12 +413,12 @@ def _to_y(x, w):
     return x.at[:, 0].divide(w)
 
 
-def _scaled_vg(scene: Scene, mesh: discrete.Mesh, params: HairParams):
+def _scaled_vg(scene: Scene, params: HairParams, mesh: discrete.Mesh):
     """Batched energy and gradient in the solver variables x = (w zeta, q)."""
 
     def one(x, p):
         unscale = jnp.concatenate([(1.0 / p.w)[None], jnp.ones(mesh.n_vars - 1, x.dtype)])
-        f, g = jax.value_and_grad(discrete.energy)(x * unscale, scene, p, mesh)
+        f, g = jax.value_and_grad(discrete.energy, argnums=3)(scene, p, mesh, x * unscale)
         return f, g * unscale
 
     return lambda X: jax.vmap(one)(X, params)
@@ -419,14 +446,14 @@ def _raw(it: Iterate, w) -> RawSolution:
     )
 
 
-def solve_batch_plain(scene: Scene, mesh: discrete.Mesh, params: HairParams, y0, options):
+def solve_batch_plain(scene: Scene, params: HairParams, mesh: discrete.Mesh, y0, options):
     """Reference driver: one vmapped ``while_loop`` over the batch until every member is done.
 
     Pure and jit/vmap-able (``params`` leaves and ``y0`` carry a leading batch axis). Every
     member iterates until the slowest has finished; :func:`solve_batch_queue` avoids that.
     """
     w = jnp.asarray(params.w, y0.dtype)
-    vg = _scaled_vg(scene, mesh, params)
+    vg = _scaled_vg(scene, params, mesh)
     h0 = w**2
     it, mem = empty_state(_to_x(y0, w), h0, options)
 
@@ -437,7 +464,7 @@ def solve_batch_plain(scene: Scene, mesh: discrete.Mesh, params: HairParams, y0,
     return _raw(it, w)
 
 
-def solve_batch_queue(scene: Scene, mesh: discrete.Mesh, params: HairParams, y0, options):
+def solve_batch_queue(scene: Scene, params: HairParams, mesh: discrete.Mesh, y0, options):
     """Work-queue driver: ``options.slots`` points iterate at once; finished slots are refilled.
 
     Pure and jittable; ``params`` leaves have shape (B,), ``y0`` (B, n). Equivalent to
@@ -481,7 +508,7 @@ def solve_batch_queue(scene: Scene, mesh: discrete.Mesh, params: HairParams, y0,
 
     def body(carry):
         it, mem, owner, p, ws, h0, out, nxt = carry
-        vg = _scaled_vg(scene, mesh, p)
+        vg = _scaled_vg(scene, p, mesh)
 
         def inner(_, c):
             return step(vg, *c, h0, ws, options)
@@ -576,7 +603,7 @@ class MinimiseResult(NamedTuple):
     compile_time: jax.Array
 
 
-def _second_order(scene, mesh, p, y, mode):
+def _second_order(scene, p, mesh, y, mode):
     """(checked, stable) for one point.
 
     ``"ends"``: at s0 = 0 and 1 every (zeta, q = 0 on the zero-length part) is stationary, so
@@ -589,7 +616,7 @@ def _second_order(scene, mesh, p, y, mode):
         return jnp.zeros((), bool), jnp.ones((), bool)
 
     def e(v):
-        return discrete.energy(v, scene, p, mesh)
+        return discrete.energy(scene, p, mesh, v)
 
     if mode == "all":
         L = jnp.linalg.cholesky(jax.hessian(e)(y))
@@ -603,18 +630,18 @@ def _second_order(scene, mesh, p, y, mode):
 def _finish(scene, mesh, options, params, raw: RawSolution) -> MinimiseResult:
     """Observables, labels and failure checks for one point (vmapped by the callers)."""
     y = raw.y
-    ob = discrete.observables(y, scene, params, mesh)
-    psi = discrete.node_angles(y, scene, params, mesh)
+    ob = discrete.observables(scene, params, mesh, y)
+    psi = discrete.node_angles(scene, params, mesh, y)
     at_one = ob.s0 >= 1.0 - options.end_tol
     at_zero = ob.s0 <= options.end_tol
     at_end = at_one | at_zero
     mode = options.hessian_check
     if mode == "ends":
-        checked, stable = _second_order(scene, mesh, params, y, "ends")
+        checked, stable = _second_order(scene, params, mesh, y, "ends")
         checked = checked & at_end
         stable = stable | ~at_end
     else:
-        checked, stable = _second_order(scene, mesh, params, y, mode)
+        checked, stable = _second_order(scene, params, mesh, y, mode)
     code = raw.code
     # only the segments above s0 are approximated by the rule (below s0 psi is linear: exact)
     coarse = jnp.max(jnp.abs(jnp.diff(psi[mesh.n_lower :]))) > 0.5 * math.pi
@@ -628,7 +655,7 @@ def _finish(scene, mesh, options, params, raw: RawSolution) -> MinimiseResult:
     state = jnp.where(converged, state, STATE_NONE).astype(jnp.int32)
     return MinimiseResult(
         psi=psi,
-        s=discrete.node_arclengths(y, mesh),
+        s=discrete.node_arclengths(mesh, y),
         s0=ob.s0,
         energy=raw.energy,
         alpha=ob.alpha,
@@ -719,7 +746,7 @@ def minimise_batch(
     """
     options = default_options(y0.dtype) if options is None else options
     driver = solve_batch_queue if queue else solve_batch_plain
-    raw = driver(scene, mesh, params, y0, options)
+    raw = driver(scene, params, mesh, y0, options)
     return jax.vmap(lambda p, r: _finish(scene, mesh, options, p, r))(params, raw)
 
 

@@ -13,9 +13,10 @@ angles in radians. ``w = sqrt(gamma/K) L`` in 2D and ``sqrt(gamma Dy/K) L`` in 3
 
 Input validation (host side, never inside ``jit``; JAX tracers pass unchecked so batched and
 differentiated code is not slowed down): :func:`make_params` and :func:`validate_params` for the
-physical numbers, :func:`check_s0`, :func:`check_segments` (mesh sizes), :func:`check_grid` (sweep
-grids), :func:`check_state` (state names) and :func:`check_doublet_clearance` (overlapping
-hairs of a doublet). Every check raises ``ValueError`` with the text
+physical numbers, :func:`check_s0`, :func:`check_segments` (mesh sizes), :func:`check_grid`
+(sweep grids) and :func:`check_state` (state names); the check of overlapping doublet hairs
+needs the exact shape and lives in :func:`jaxhair.analytic.check_doublet_clearance`. Every check
+raises ``ValueError`` with the text
 ``"<name> = <value> is outside the allowed range <range>"`` (or ``"... is not allowed; allowed
 values are ..."`` for names), so the offending parameter, its value and what is allowed are
 always in the message.
@@ -25,13 +26,31 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 from typing import Literal
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxhair.closed_forms import anti_cassie_angle, cassie_angle
+__all__ = [
+    "MAX_GRID",
+    "MAX_SEGMENTS",
+    "STATES",
+    "HairParams",
+    "Scene",
+    "State",
+    "anti_cassie_angle",
+    "cassie_angle",
+    "check_grid",
+    "check_s0",
+    "check_segments",
+    "check_state",
+    "make_params",
+    "root_angle",
+    "validate_params",
+    "wetting_angles",
+]
 
 STATES = ("P1", "P2")
 State = Literal["P1", "P2"]
@@ -202,38 +221,20 @@ def check_grid(n_theta, n_w):
     return _check_int("n_theta", n_theta, 2, MAX_GRID), _check_int("n_w", n_w, 2, MAX_GRID)
 
 
-def check_doublet_clearance(scene: Scene, params: HairParams, s0):
-    """Raise ``ValueError`` if the facing hairs of a doublet overlap at contact point(s) ``s0``.
+def cassie_angle(theta_y, a_over_dy):
+    """Cassie angle of the wetted part of a 3D hair row (paper eq. hairCassie) [rad]:
+    ``cos theta_C = -1 + 2 (a/Dy) [sin theta_Y + (pi - theta_Y) cos theta_Y]``.
+    (Its home is here because :func:`wetting_angles` needs it; the inverse maps are in
+    :mod:`jaxhair.closed_forms`, which re-exports this one.)"""
+    c = -1.0 + 2.0 * a_over_dy * (jnp.sin(theta_y) + (jnp.pi - theta_y) * jnp.cos(theta_y))
+    return jnp.arccos(jnp.clip(c, -1.0, 1.0))
 
-    In P2 neighbours bend toward each other; the model holds only while the facing tips stay
-    apart, ``2 x_tip < D`` (x_tip from the exact shape, :func:`jaxhair.analytic.hair_geometry`).
-    The message names D, its value and the allowed range ``(2 x_tip, inf)`` at that point.
-    Host side (evaluates the analytic shape once); does nothing for P1 scenes or traced input.
-    """
-    if scene.state != "P2":
-        return
-    leaves = (params.theta, params.w, params.D, params.omega, params.a_over_dy, s0)
-    if any(isinstance(x, jax.core.Tracer) for x in leaves):
-        return
-    check_s0(s0)
-    validate_params(scene, params)
-    from jaxhair import analytic  # local import: analytic depends on this module
 
-    geo = analytic.hair_geometry(scene, params, s0)
-    x_tip = np.asarray(geo.x_tip, float)
-    D = np.broadcast_to(np.asarray(params.D, float), x_tip.shape)
-    w = np.broadcast_to(np.asarray(params.w, float), x_tip.shape)
-    s = np.broadcast_to(np.asarray(s0, float), x_tip.shape)
-    bad = np.isfinite(x_tip) & (2.0 * x_tip >= D)
-    if np.any(bad):
-        i = np.flatnonzero(bad.ravel())[0]
-        lim = 2.0 * x_tip.ravel()[i]
-        raise ValueError(
-            f"D = {float(D.ravel()[i])!r} is outside the allowed range ({lim:.6g}, inf) for the "
-            f"P2 doublet at w = {float(w.ravel()[i])!r}, s0 = {float(s.ravel()[i])!r}: the "
-            "facing tips overlap "
-            f"(2 x_tip = {lim:.6g} >= D)"
-        )
+def anti_cassie_angle(theta_y, a_over_dy):
+    """Anti-Cassie angle used in the 3D pinning test (paper eq. hairantiCassie) [rad]:
+    ``cos theta_bar_C = 1 - 2 (a/Dy) [sin theta_Y - theta_Y cos theta_Y]``."""
+    c = 1.0 - 2.0 * a_over_dy * (jnp.sin(theta_y) - theta_y * jnp.cos(theta_y))
+    return jnp.arccos(jnp.clip(c, -1.0, 1.0))
 
 
 def wetting_angles(scene: Scene, params: HairParams):
@@ -251,3 +252,11 @@ def wetting_angles(scene: Scene, params: HairParams):
 def root_angle(scene: Scene, params: HairParams):
     """Root inclination Omega entering the energy: exactly zero for untilted scenes."""
     return params.omega if scene.tilted else jnp.zeros_like(params.w)
+
+
+def __getattr__(name):
+    # Old import path of a name that moved up the layers (this module imports nothing from
+    # jaxhair, so the name is resolved from the package, which has imported it by then).
+    if name == "check_doublet_clearance":
+        return sys.modules["jaxhair.analytic"].check_doublet_clearance
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

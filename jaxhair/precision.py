@@ -16,6 +16,17 @@ import warnings
 
 import numpy as np
 
+__all__ = [
+    "EPS32",
+    "HESSIAN_BAND",
+    "SLOPE_BAND",
+    "Float32VerdictWarning",
+    "hessian_verdict_reliable",
+    "is_low_precision",
+    "slope_verdict_reliable",
+    "warn_float32_verdict",
+]
+
 # float32 machine epsilon (2^-23): the unit of the rounding bands below.
 EPS32 = float(np.finfo(np.float32).eps)
 # Rounding band of the smallest eigenvalue of a float32 Hessian of the discrete energy, in units

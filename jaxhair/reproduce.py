@@ -13,6 +13,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from jaxhair import figures  # noqa: E402
 
+__all__ = [
+    "A_OVER_DY",
+    "D",
+    "DEG",
+    "reproduce",
+]
+
 DEG = math.pi / 180.0
 D = 2.0
 A_OVER_DY = 0.25  # Fig. 8: Dy = 4a (a = L/32)

@@ -15,6 +15,11 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+__all__ = [
+    "Root",
+    "solve_root",
+]
+
 
 class Root(NamedTuple):
     """A root ``x`` of a scalar function, whether a sign change was ``found``, and the

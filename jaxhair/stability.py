@@ -51,52 +51,84 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxhair import analytic, discrete, minimise, precision
+from jaxhair import analytic, discrete, minimise, precision, results
 from jaxhair.params import HairParams, Scene, root_angle
+from jaxhair.results import RESULTS, STATES
+from jaxhair.verdicts import analytic_verdict_grid
+
+__all__ = [
+    "DEFAULT_STARTS",
+    "DEPINNED",
+    "HAIRS_TOUCH",
+    "INTERIOR",
+    "INTERIOR_STATES",
+    "KKT_WRONG_SIGN",
+    "LOWER_BOUND",
+    "METASTABLE_REASONS",
+    "NOT_CONVERGED",
+    "REASONS",
+    "STATE_C",
+    "STATE_F",
+    "STATE_NAMES",
+    "STATE_NONE",
+    "STATE_P1",
+    "STATE_P1_MINUS",
+    "STATE_P1_PLUS",
+    "STATE_P2",
+    "STATE_U",
+    "UNSTABLE",
+    "UPPER_BOUND",
+    "Classification",
+    "DiscreteVerdict",
+    "HessianStability",
+    "away_from_boundaries",
+    "best_over_starts",
+    "classify",
+    "discrete_verdict_grid",
+    "exact_start",
+    "free_hessian",
+    "reason_text",
+    "state_name",
+]
 
 # ---------------------------------------------------------------- codes
+# Aliases of the one table (jaxhair.results): state codes and the verdict codes of
+# Classification.reason.
 
-STATE_NONE = minimise.STATE_NONE
-STATE_P1 = minimise.STATE_P1
-STATE_P2 = minimise.STATE_P2
-STATE_F = minimise.STATE_F
-STATE_C = minimise.STATE_C
-STATE_U = minimise.STATE_U
-STATE_P1_PLUS = 6
-STATE_P1_MINUS = 7
-STATE_NAMES = {**minimise.STATE_NAMES, STATE_P1_PLUS: "P1+", STATE_P1_MINUS: "P1-"}
+STATE_NONE = STATES.none
+STATE_P1 = STATES.P1
+STATE_P2 = STATES.P2
+STATE_F = STATES.F
+STATE_C = STATES.C
+STATE_U = STATES.U
+STATE_P1_PLUS = STATES.P1_plus
+STATE_P1_MINUS = STATES.P1_minus
+STATE_NAMES = {c: results.state_name(c) for c in range(8)}
 INTERIOR_STATES = (STATE_P1, STATE_P2, STATE_P1_PLUS, STATE_P1_MINUS)
 
-INTERIOR = 0
-UPPER_BOUND = 1
-LOWER_BOUND = 2
-DEPINNED = 3
-UNSTABLE = 4
-KKT_WRONG_SIGN = 5
-HAIRS_TOUCH = 6
-NOT_CONVERGED = 7
+INTERIOR = RESULTS.successful
+UPPER_BOUND = RESULTS.upper_bound
+LOWER_BOUND = RESULTS.lower_bound
+DEPINNED = RESULTS.depinned
+UNSTABLE = RESULTS.unstable
+KKT_WRONG_SIGN = RESULTS.kkt_wrong_sign
+HAIRS_TOUCH = RESULTS.hairs_touch
+NOT_CONVERGED = RESULTS.not_converged
 REASONS = {
     INTERIOR: "converged interior minimum: Hessian positive definite on the free variables, "
     "tip pinned",
-    UPPER_BOUND: "s0 at the bound 1 (F): one-sided KKT minimum (energy rises into the "
-    "interior), remaining Hessian positive definite, tip pinned",
-    LOWER_BOUND: "s0 at the bound 0 (C for P1, U for P2): one-sided KKT minimum, remaining "
-    "Hessian positive definite (U: bridging interface pinned)",
-    DEPINNED: "depinned: the Gibbs test alpha - psi_tip < theta_pin fails at the tip",
-    UNSTABLE: "unstable: a non-positive Hessian eigenvalue on the free variables",
-    KKT_WRONG_SIGN: "s0 at a bound, but the energy decreases into the interior (KKT multiplier "
-    "<= 0)",
-    HAIRS_TOUCH: "hairs touching (P2: 2 x_tip >= D; P1: tip past the next contact point)",
-    NOT_CONVERGED: "the minimiser did not converge",
+    **{
+        c: results.message(c)
+        for c in (UPPER_BOUND, LOWER_BOUND, DEPINNED, UNSTABLE, KKT_WRONG_SIGN, HAIRS_TOUCH)
+    },
+    NOT_CONVERGED: results.message(NOT_CONVERGED),
 }
-METASTABLE_REASONS = (INTERIOR, UPPER_BOUND, LOWER_BOUND)
+METASTABLE_REASONS = results.METASTABLE
 
 DEFAULT_STARTS = (0.05, 0.25, 0.5, 0.75, 0.95)
 
 
-def state_name(code) -> str:
-    """Readable state label (host side): F, C, P1, P1+, P1-, P2, U or none."""
-    return STATE_NAMES.get(int(code), f"unknown state code {int(code)}")
+state_name = results.state_name
 
 
 def reason_text(code, failure=None) -> str:
@@ -139,7 +171,7 @@ class HessianStability(NamedTuple):
     grad_norm: jax.Array
 
 
-def free_hessian(y, scene: Scene, params: HairParams, mesh: discrete.Mesh, *, end_tol=1e-8):
+def free_hessian(scene: Scene, params: HairParams, mesh: discrete.Mesh, y, *, end_tol=1e-8):
     """Hessian of :func:`jaxhair.discrete.energy` on the free variables at ``y`` (one point,
     scalar ``params`` leaves; vmap/jit-able), with the KKT test where s0 is at a bound.
 
@@ -151,13 +183,13 @@ def free_hessian(y, scene: Scene, params: HairParams, mesh: discrete.Mesh, *, en
     n = mesh.n_vars
 
     def e(v):
-        return discrete.energy(v, scene, params, mesh)
+        return discrete.energy(scene, params, mesh, v)
 
     g = jax.grad(e)(y)
     h = jax.hessian(e)(y)
     zeta = y[0]
     idx = jnp.arange(n)
-    free, bound = discrete.free_variables(y, mesh, end_tol)
+    free, bound = discrete.free_variables(mesh, y, end_tol)
     at_one, at_zero = bound == 1, bound == -1
     at_end = at_one | at_zero
 
@@ -218,6 +250,9 @@ class Classification(NamedTuple):
         converged: the minimiser reached its gradient target (first-order point).
         iterations: accepted L-BFGS iterations.
         failure: the minimiser's failure code (:func:`jaxhair.minimise.failure_reason`).
+        outcome: state code of where the system is or goes (:func:`jaxhair.results.outcome`):
+            the state itself if metastable, C if depinned, the interior state if the energy
+            decreases from a bound into the interior, else ``STATE_NONE`` (not decided).
     """
 
     state: jax.Array
@@ -232,11 +267,12 @@ class Classification(NamedTuple):
     converged: jax.Array
     iterations: jax.Array
     failure: jax.Array
+    outcome: jax.Array
 
 
 def _classify_one(scene, mesh, end_tol, p, y, failure, energy, iterations):
-    st = free_hessian(y, scene, p, mesh, end_tol=end_tol)
-    ob = discrete.observables(y, scene, p, mesh)
+    st = free_hessian(scene, p, mesh, y, end_tol=end_tol)
+    ob = discrete.observables(scene, p, mesh, y)
     # NOT_MINIMUM is minimise's own second-order verdict on a converged point: judged here
     first_order = (failure == minimise.OK) | (failure == minimise.NOT_MINIMUM)
     touching = ob.touching | (failure == minimise.HAIRS_TOUCH)
@@ -244,19 +280,18 @@ def _classify_one(scene, mesh, end_tol, p, y, failure, energy, iterations):
     need_pin = (st.bound == 1) | ((st.bound == -1) & (scene.state == "P2"))
     pin_ok = ob.pinned | ~need_pin
     hess_ok = st.min_eigenvalue > 0
-    end_reason = jnp.where(
-        ~(st.kkt_multiplier > 0),
-        KKT_WRONG_SIGN,
-        jnp.where(
-            ~hess_ok,
-            UNSTABLE,
-            jnp.where(~pin_ok, DEPINNED, jnp.where(st.bound == 1, UPPER_BOUND, LOWER_BOUND)),
-        ),
+    # every finding as a flag; the reported reason is the most important one (results.PRECEDENCE:
+    # touching > not converged > KKT sign > unstable > depinned), else the bound it sits at
+    pin_bad = jnp.where(at_end, ~pin_ok, ~ob.pinned)
+    flags = results.combine(
+        jnp.where(touching, RESULTS.hairs_touch, 0),
+        jnp.where(first_order | touching, 0, RESULTS.not_converged),
+        jnp.where(at_end & ~(st.kkt_multiplier > 0), RESULTS.kkt_wrong_sign, 0),
+        jnp.where(~hess_ok, RESULTS.unstable, 0),
+        jnp.where(pin_bad, RESULTS.depinned, 0),
     )
-    int_reason = jnp.where(~hess_ok, UNSTABLE, jnp.where(~ob.pinned, DEPINNED, INTERIOR))
-    reason = jnp.where(at_end, end_reason, int_reason)
-    reason = jnp.where(touching, HAIRS_TOUCH, reason)
-    reason = jnp.where(first_order | touching, reason, NOT_CONVERGED).astype(jnp.int32)
+    note = jnp.where(st.bound == 1, UPPER_BOUND, jnp.where(st.bound == -1, LOWER_BOUND, INTERIOR))
+    reason = jnp.where(flags != 0, results.primary(flags), note).astype(jnp.int32)
 
     if scene.state == "P2":
         interior = jnp.asarray(STATE_P2)
@@ -270,6 +305,7 @@ def _classify_one(scene, mesh, end_tol, p, y, failure, energy, iterations):
     state = jnp.where(first_order, state, STATE_NONE).astype(jnp.int32)
     metastable = (reason == INTERIOR) | (reason == UPPER_BOUND) | (reason == LOWER_BOUND)
     return Classification(
+        outcome=results.outcome(state, reason, interior),
         state=state,
         metastable=metastable,
         min_eigenvalue=st.min_eigenvalue,
@@ -292,13 +328,11 @@ def _classify_flat(scene, mesh, end_tol, params, y, failure, energy, iterations)
     )
 
 
-
-
 def classify(
     scene: Scene,
     params: HairParams,
-    result: minimise.MinimiseResult,
     mesh: discrete.Mesh,
+    result: minimise.MinimiseResult,
     *,
     end_tol: float = 1e-8,
 ) -> Classification:
@@ -382,6 +416,8 @@ class DiscreteVerdict(NamedTuple):
             lowest-energy converged start (NOT_CONVERGED if none converged).
         min_eigenvalue, kkt_multiplier, pinned: of that point (see :class:`Classification`).
         n_metastable: number of starts that ended in a metastable minimum (any state).
+        outcome: state code of where the system is or goes: that of the chosen minimum
+            (:attr:`Classification.outcome`).
     """
 
     partial_metastable: np.ndarray
@@ -395,6 +431,7 @@ class DiscreteVerdict(NamedTuple):
     kkt_multiplier: np.ndarray
     pinned: np.ndarray
     n_metastable: np.ndarray
+    outcome: np.ndarray
 
 
 def discrete_verdict_grid(
@@ -458,7 +495,7 @@ def discrete_verdict_grid(
     )
     y0 = jnp.broadcast_to(y0[:, None], shape + (mesh.n_vars,))
     res = minimise.minimise(scene, pb, mesh, y0, options=opts)
-    cl = jax.tree.map(np.asarray, classify(scene, pb, res, mesh, end_tol=end_tol))
+    cl = jax.tree.map(np.asarray, classify(scene, pb, mesh, res, end_tol=end_tol))
     return best_over_starts(cl)
 
 
@@ -492,6 +529,7 @@ def best_over_starts(cl: Classification) -> DiscreteVerdict:
         kkt_multiplier=take(cl.kkt_multiplier),
         pinned=take(cl.pinned),
         n_metastable=cl.metastable.sum(-1).astype(np.int32),
+        outcome=np.where(cl.converged.any(-1), take(cl.outcome), STATE_NONE).astype(np.int32),
     )
 
 
@@ -505,12 +543,10 @@ def away_from_boundaries(
     n_s0: int = 257,
 ):
     """Grid points (n_w, n_theta) farther than ``dtheta`` [rad] in theta and ``dw`` in w from
-    every analytic boundary: the analytic verdict (:func:`jaxhair.sweep.analytic_verdict_grid`,
+    every analytic boundary: the analytic verdict (:func:`jaxhair.verdicts.analytic_verdict_grid`,
     both ``partial_metastable`` and ``suspended_metastable``) is the same at all
     ``n_sub x n_sub`` points of the box [theta +- dtheta] x [w +- dw] around the point. Grid
     convention as :func:`discrete_verdict_grid`; returns a numpy bool array."""
-    from jaxhair import sweep  # sweep may import this module: import on use
-
     theta = jnp.atleast_1d(jnp.asarray(params.theta, float))
     w = jnp.atleast_1d(jnp.asarray(params.w, float))
     ref = None
@@ -518,7 +554,7 @@ def away_from_boundaries(
     for ft in np.linspace(-1.0, 1.0, n_sub):
         for fw in np.linspace(-1.0, 1.0, n_sub):
             p = dataclasses.replace(params, theta=theta + ft * dtheta, w=w + fw * dw)
-            v = sweep.analytic_verdict_grid(scene, p, n_s0=n_s0)
+            v = analytic_verdict_grid(scene, p, n_s0=n_s0)
             cur = (np.asarray(v.partial_metastable), np.asarray(v.suspended_metastable))
             if ref is None:
                 ref, same = cur, np.ones(cur[0].shape, bool)

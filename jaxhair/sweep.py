@@ -5,7 +5,9 @@ theta: for each w, theta_eq(s0), alpha - psi_tip and the theta-free part of F(s0
 on a fine s0 grid, and every theta of the row is then read off by interpolation (a stable
 equilibrium is an upward crossing of theta_eq(s0) = theta, paper eq. stabilityYoung; it is pinned
 if alpha - psi_tip < theta_pin, eq. depin). This costs one row of shape solves per w instead of a
-root search per point, so a 101 x 101 map takes seconds.
+root search per point, so a 101 x 101 map takes seconds (:mod:`jaxhair.verdicts`, re-exported
+here). ``mesh`` is always the rod mesh (:func:`jaxhair.discrete.mesh`); the device mesh that
+shards the work is ``device_mesh``.
 """
 
 from __future__ import annotations
@@ -25,92 +27,31 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxhair import analytic
+from jaxhair import discrete as discrete_mod
+from jaxhair import minimise, stability
+from jaxhair.minimise import default_options
 from jaxhair.params import (
     HairParams,
     Scene,
     check_segments,
-    root_angle,
     validate_params,
-    wetting_angles,
 )
+from jaxhair.verdicts import AnalyticVerdict, analytic_verdict_grid
 
-
-class AnalyticVerdict(NamedTuple):
-    """Analytic metastability at each grid point (arrays of the grid's shape).
-
-    Attributes:
-        partial_metastable: a stable, pinned interior equilibrium of the scene's state exists.
-        s0: its contact point (the lowest-energy one if several), NaN if none.
-        energy: its free energy F(s0) [gamma L], NaN if none.
-        suspended_metastable: F (s0 = 1) is a one-sided minimum, theta_shape > pi/2 + Omega.
-        n_equilibria: number of interior equilibria (stable or not) found on the s0 grid.
-    """
-
-    partial_metastable: jax.Array
-    s0: jax.Array
-    energy: jax.Array
-    suspended_metastable: jax.Array
-    n_equilibria: jax.Array
-
-
-def _row_profile(scene, w, D, omega, s0):
-    """theta_eq, alpha - psi_tip and the theta-free energy F(s0) + (1 - s0) cos theta on s0."""
-    p = HairParams(theta=jnp.zeros_like(w), w=w, D=D, omega=omega)
-    sc = Scene(scene.state, tilted=scene.state == "P1")  # P2 needs vertical roots
-    sh = analytic.shape_fixed_s0(sc, p, s0)
-    teq = jnp.where(sh.ok, jnp.pi - sh.alpha + sh.psi0, jnp.nan)
-    f0 = analytic.free_energy(sc, HairParams(jnp.pi / 2, w, D, omega), s0)  # cos(pi/2) = 0
-    return teq, sh.alpha - sh.psi_tip, f0
-
-
-def _point_verdict(teq, beta, f0, s0, theta_shape, theta_pin, omega):
-    v = teq - theta_shape
-    up = (v[:-1] < 0) & (v[1:] >= 0)  # upward crossing: d theta_eq/d s0 > 0, stable
-    crossing = ((v[:-1] < 0) != (v[1:] < 0)) & jnp.isfinite(v[:-1] + v[1:])
-    frac = jnp.clip(v[:-1] / jnp.where(v[:-1] == v[1:], 1.0, v[:-1] - v[1:]), 0.0, 1.0)
-
-    def lerp(a):
-        return a[:-1] + frac * (a[1:] - a[:-1])
-
-    s_star = lerp(s0)
-    pinned = lerp(beta) < theta_pin
-    energy = lerp(f0) - (1.0 - s_star) * jnp.cos(theta_shape)
-    interior = (s_star > 1e-9) & (s_star < 1.0 - 1e-9)
-    good = up & crossing & pinned & interior & jnp.isfinite(energy)
-    best = jnp.argmin(jnp.where(good, energy, jnp.inf))
-    found = jnp.any(good)
-    return AnalyticVerdict(
-        partial_metastable=found,
-        s0=jnp.where(found, s_star[best], jnp.nan),
-        energy=jnp.where(found, energy[best], jnp.nan),
-        suspended_metastable=theta_shape > 0.5 * jnp.pi + omega,
-        n_equilibria=jnp.sum(crossing & interior),
-    )
-
-
-@partial(jax.jit, static_argnums=0, static_argnames=("n_s0",))
-def analytic_verdict_grid(scene: Scene, params: HairParams, *, n_s0: int = 257) -> AnalyticVerdict:
-    """Analytic verdict on a grid: ``params.w`` (and D, omega, a/Dy) of shape ``(n_w,)`` or
-    scalar, ``params.theta`` of shape ``(n_theta,)``; the result has shape ``(n_w, n_theta)``.
-    The s0 grid of ``n_s0`` points gives s0 to O(1/n_s0^2) by linear interpolation."""
-    theta = jnp.atleast_1d(jnp.asarray(params.theta, float))
-    w = jnp.atleast_1d(jnp.asarray(params.w, float))
-    D, omega, a = (
-        jnp.broadcast_to(jnp.asarray(x, float), w.shape)
-        for x in (params.D, root_angle(scene, params), params.a_over_dy)
-    )
-    s0 = jnp.linspace(0.0, 1.0, n_s0, dtype=w.dtype)
-
-    def row(w_, D_, om_, a_):
-        teq, beta, f0 = _row_profile(scene, w_, D_, om_, s0)
-        th_shape, th_pin = wetting_angles(scene, HairParams(theta, w_, D_, om_, a_))
-        return jax.vmap(lambda ts, tp: _point_verdict(teq, beta, f0, s0, ts, tp, om_))(
-            th_shape, th_pin
-        )
-
-    return jax.vmap(row)(w, D, omega, a)
-
+__all__ = [
+    "BATCH_AXIS",
+    "DISCRETE_PREFIX",
+    "MANIFEST",
+    "AnalyticVerdict",
+    "Progress",
+    "SweepData",
+    "analytic_verdict_grid",
+    "device_mesh",
+    "load_sweep",
+    "sharded_call",
+    "sweep",
+    "sweep_analytic",
+]
 
 # ---------------------------------------------------------------- discrete verdicts
 #
@@ -127,8 +68,6 @@ def _minimise_block(scene, mesh, options, starts, replicated, batched):
     """Per-device block: minimise every point of the local batch (leaves (B,)) from every
     start (the exact fixed-s0 shape at each s0 in ``starts``, :func:`jaxhair.stability.
     exact_start`). Returns the fields the classification needs, of shape (B, K)."""
-    from jaxhair import minimise, stability
-
     del replicated
     p = batched
     B = p.w.shape[0]
@@ -151,22 +90,20 @@ class _Runs(NamedTuple):
     iterations: jax.Array
 
 
-def _discrete_verdicts(scene, dmesh, options, starts, end_tol, mesh, p):
+def _discrete_verdicts(scene, mesh, options, starts, end_tol, device_mesh, p):
     """Discrete verdicts (:class:`jaxhair.stability.DiscreteVerdict`, leaves (B,)) of the flat
     batch ``p``: sharded minimisation, then classification and reduction over the starts."""
-    from jaxhair import stability
-
     starts = tuple(float(x) for x in starts) + (1.0,)  # the F configuration, as stability does
     runs, n_used = sharded_call(
-        ("minimise", scene, dmesh, options, starts),
-        partial(_minimise_block, scene, dmesh, options, starts),
-        mesh,
+        ("minimise", scene, mesh, options, starts),
+        partial(_minimise_block, scene, mesh, options, starts),
+        device_mesh,
         (),
         p,
     )
     K = len(starts)
     pk = jax.tree.map(lambda a: np.repeat(a, K).reshape(-1, K), p)
-    cl = stability.classify(scene, pk, _Runs(**runs), dmesh, end_tol=end_tol)
+    cl = stability.classify(scene, pk, mesh, _Runs(**runs), end_tol=end_tol)
     cl = jax.tree.map(np.asarray, cl)
     return stability.best_over_starts(cl), n_used
 
@@ -193,48 +130,48 @@ def device_mesh(devices=None) -> jax.sharding.Mesh:
     return jax.sharding.Mesh(np.asarray(devices), (BATCH_AXIS,))
 
 
-def sharded_call(key, fn, mesh, replicated, batched):
-    """Run ``fn(replicated, batched)`` with the leading (batch) axis of every leaf of ``batched``
-    split across ``mesh`` (a 1-D mesh from :func:`device_mesh`); ``replicated`` goes to every
-    device whole. The batch is padded to a multiple of the device count by repeating its last
-    entry (the padding is computed and dropped). Each device runs ``fn`` on its own block
-    (``jax.shard_map``), so a block function with a data-dependent loop (the minimiser's work
-    queue) needs no communication between devices. ``mesh=None`` calls ``jax.jit(fn)`` on one
-    device without sharding (the reference the sharded run is tested against).
-
-    ``key`` names ``fn`` with all its static configuration (compiled executables are cached on
-    it). Returns ``(outputs as numpy arrays, number of devices that held the output)``.
+def sharded_call(key, fn, device_mesh, replicated, batched):
+    """Run ``fn(replicated, batched)`` with the leading (batch) axis of every leaf of
+    ``batched`` split across ``device_mesh`` (a 1-D :class:`jax.sharding.Mesh` from
+    :func:`device_mesh`); ``replicated`` goes to every device whole. The batch is padded to a
+    multiple of the device count by repeating its last entry (the padding is computed and
+    dropped). Each device runs ``fn`` on its own block (``jax.shard_map``), so a block function
+    with a data-dependent loop (the minimiser's work queue) needs no communication between
+    devices. ``device_mesh=None`` calls ``jax.jit(fn)`` on one device without sharding (the
+    reference the sharded run is tested against). ``key`` names ``fn`` with all its static
+    configuration (compiled executables are cached on it). Returns ``(outputs as numpy arrays,
+    number of devices that held the output)``.
     """
     n_batch = jax.tree.leaves(batched)[0].shape[0]
-    if mesh is None:
+    if device_mesh is None:
         cache_key = (key, None)
         if cache_key not in _EXECUTABLES:
             _EXECUTABLES[cache_key] = jax.jit(fn)
         out = _EXECUTABLES[cache_key](replicated, batched)
     else:
-        n_dev = mesh.size
+        n_dev = device_mesh.size
         n_pad = -(-n_batch // n_dev) * n_dev - n_batch
         batched = jax.tree.map(
             lambda a: np.concatenate([np.asarray(a), np.repeat(np.asarray(a)[-1:], n_pad, 0)]),
             batched,
         )
-        cache_key = (key, tuple(d.id for d in mesh.devices.flat))
+        cache_key = (key, tuple(d.id for d in device_mesh.devices.flat))
         if cache_key not in _EXECUTABLES:
             spec = jax.sharding.PartitionSpec
             _EXECUTABLES[cache_key] = jax.jit(
                 jax.shard_map(
                     fn,
-                    mesh=mesh,
+                    mesh=device_mesh,
                     in_specs=(spec(), spec(BATCH_AXIS)),
                     out_specs=spec(BATCH_AXIS),
                     check_vma=False,
                 )
             )
         rep = jax.device_put(
-            replicated, jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec())
+            replicated, jax.sharding.NamedSharding(device_mesh, jax.sharding.PartitionSpec())
         )
         bat = jax.device_put(
-            batched, jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec(BATCH_AXIS))
+            batched, jax.sharding.NamedSharding(device_mesh, jax.sharding.PartitionSpec(BATCH_AXIS))
         )
         out = _EXECUTABLES[cache_key](rep, bat)
     n_used = len(jax.tree.leaves(out)[0].sharding.device_set)
@@ -316,9 +253,7 @@ def _config(scene, theta, w, D, omega, a, discrete, n_segments, chunk, n_s0, opt
 def _keys(discrete):
     keys = list(AnalyticVerdict._fields)
     if discrete:
-        from jaxhair.stability import DiscreteVerdict
-
-        keys += [DISCRETE_PREFIX + k for k in DiscreteVerdict._fields]
+        keys += [DISCRETE_PREFIX + k for k in stability.DiscreteVerdict._fields]
     return keys
 
 
@@ -377,8 +312,8 @@ def _chunk_rows(c, chunk, n_w):
     return slice(c * chunk, min((c + 1) * chunk, n_w))
 
 
-def _compute_chunk(cfg, mesh, theta, w_rows, dtype):
-    """Analytic (and discrete) verdicts of one chunk of w rows, sharded over ``mesh``."""
+def _compute_chunk(cfg, device_mesh, theta, w_rows, dtype):
+    """Analytic (and discrete) verdicts of one chunk of w rows, sharded over ``device_mesh``."""
     scene, chunk, n_s0 = cfg["scene"], cfg["chunk"], cfg["n_s0"]
     n = len(w_rows)
     w_pad = np.pad(w_rows, (0, chunk - n), mode="edge").astype(dtype)  # one compiled shape
@@ -387,7 +322,7 @@ def _compute_chunk(cfg, mesh, theta, w_rows, dtype):
     verdict, n_used = sharded_call(
         ("analytic", scene, n_s0),
         partial(_analytic_block, scene, n_s0),
-        mesh,
+        device_mesh,
         (theta.astype(dtype),),
         rows,
     )
@@ -403,7 +338,7 @@ def _compute_chunk(cfg, mesh, theta, w_rows, dtype):
             a_over_dy=grid(rows[3]),
         )
         dv, n_used = _discrete_verdicts(
-            scene, cfg["mesh"], cfg["options"], cfg["starts"], cfg["end_tol"], mesh, p
+            scene, cfg["mesh"], cfg["options"], cfg["starts"], cfg["end_tol"], device_mesh, p
         )
         for k, v in dv._asdict().items():
             part[DISCRETE_PREFIX + k] = np.asarray(v).reshape(n, n_theta)
@@ -458,10 +393,6 @@ def sweep(
     ``None`` when chunks of other processes are still missing (assemble with
     :func:`load_sweep` once all have finished).
     """
-    from jaxhair import discrete as discrete_mod
-    from jaxhair import stability
-    from jaxhair.minimise import default_options
-
     theta = np.asarray(theta, float).ravel()
     w = np.asarray(w, float).ravel()
     if theta.size < 1 or w.size < 1:
@@ -504,7 +435,7 @@ def sweep(
     out = None if out_dir is None else Path(out_dir)
     if out is not None:
         _prepare_dir(out, config, pc == 1)
-    mesh = device_mesh(devices) if shard else None
+    dev_mesh = device_mesh(devices) if shard else None
     dtype = np.dtype(jnp.result_type(float))
     keys = _keys(discrete)
     n_chunks = math.ceil(len(w) / chunk)
@@ -518,7 +449,7 @@ def sweep(
             path = None if out is None else out / f"chunk_{c:04d}.npz"
             part = None if path is None else _load_chunk(path, n, len(theta), keys)
             if part is None:
-                part, info["n_devices"] = _compute_chunk(cfg, mesh, theta, w[rows], dtype)
+                part, info["n_devices"] = _compute_chunk(cfg, dev_mesh, theta, w[rows], dtype)
                 if path is not None:
                     _atomic_write(path, lambda f, part=part: np.savez(f, **part))
                 info["computed"].append(c)

@@ -124,8 +124,8 @@ def test_one_hair_cell_is_the_single_hair_energy(omega):
         )
         x = _random_cell(spec, rng, 0.55)
         g = ch.geometry(x, spec, p)[0]
-        y = dd.encode(g.psi, x[0], scene, p, mesh)
-        assert abs(float(ch.energy(x, spec, p)) - float(dd.energy(y, scene, p, mesh))) < 1e-13
+        y = dd.encode(scene, p, mesh, g.psi, x[0])
+        assert abs(float(ch.energy(x, spec, p)) - float(dd.energy(scene, p, mesh, y))) < 1e-13
 
 
 @pytest.mark.slow
@@ -140,8 +140,8 @@ def test_doublet_cell_is_twice_the_single_hair_doublet():
     x = jnp.concatenate([x0, x0.at[1:].multiply(-1.0)])
     g = ch.geometry(x, SPEC2, p)
     np.testing.assert_allclose(g[1].psi, -g[0].psi, atol=1e-15)
-    y = dd.encode(g[0].psi, x0[0], scene, p, mesh)
-    assert abs(float(ch.energy(x, SPEC2, p)) - 2 * float(dd.energy(y, scene, p, mesh))) < 1e-13
+    y = dd.encode(scene, p, mesh, g[0].psi, x0[0])
+    assert abs(float(ch.energy(x, SPEC2, p)) - 2 * float(dd.energy(scene, p, mesh, y))) < 1e-13
 
 
 def _reference_chain_energy(cells, spec, theta, w, d):
@@ -292,7 +292,7 @@ def test_k0_spectrum_equals_single_hair_free_hessian(p1):
     mesh = dd.Mesh(8, 8, "midpoint")
     scene = Scene("P1")
     spectrum = jax.jit(lambda x, p: ch.bloch_spectrum(x, SPEC1, p, jnp.zeros(1))[0])
-    hess = jax.jit(lambda y, p: stb.free_hessian(y, scene, p, mesh).eigenvalues)
+    hess = jax.jit(lambda y, p: stb.free_hessian(scene, p, mesh, y).eigenvalues)
     for i in (IN_BAND, DEEP):
         p = _params(jnp.asarray(w[i]), pol.theta[i])
         x = pol.x[i]

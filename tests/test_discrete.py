@@ -26,10 +26,10 @@ DEG = math.pi / 180.0
 # Eager evaluation dispatches (and compiles) every primitive separately: about 5x the CPU time
 # of one jitted program here (measured: a Hessian at N = 24, 6.1 s eager, 1.1 s jitted), so
 # the tests evaluate through these jitted wrappers (scene and mesh static).
-_energy = jax.jit(dd.energy, static_argnums=(1, 3))
-_grad = jax.jit(jax.grad(dd.energy), static_argnums=(1, 3))
-_hessian = jax.jit(jax.hessian(dd.energy), static_argnums=(1, 3))
-_observables = jax.jit(dd.observables, static_argnums=(1, 3))
+_energy = jax.jit(lambda y, sc, p, m: dd.energy(sc, p, m, y), static_argnums=(1, 3))
+_grad = jax.jit(jax.grad(lambda y, sc, p, m: dd.energy(sc, p, m, y)), static_argnums=(1, 3))
+_hessian = jax.jit(jax.hessian(lambda y, sc, p, m: dd.energy(sc, p, m, y)), static_argnums=(1, 3))
+_observables = jax.jit(lambda y, sc, p, m: dd.observables(sc, p, m, y), static_argnums=(1, 3))
 
 # (state, s0, theta [deg], w, D, omega [deg])
 REF_CASES = [
@@ -63,9 +63,9 @@ def test_energy_matches_reference_at_same_discretisation(case):
     sol = ref.minimise_fixed_s0(state, s0, w, D, th * DEG, om * DEG, n=n)
     assert sol["success"]
     m = dd.Mesh(n // 2, n // 2, "trapezoid")
-    y = dd.encode(jnp.asarray(sol["psi"]), s0, sc, p, m)
-    np.testing.assert_allclose(dd.node_angles(y, sc, p, m), sol["psi"], atol=1e-14)
-    np.testing.assert_allclose(dd.node_arclengths(y, m), sol["s"], atol=1e-15)
+    y = dd.encode(sc, p, m, jnp.asarray(sol["psi"]), s0)
+    np.testing.assert_allclose(dd.node_angles(sc, p, m, y), sol["psi"], atol=1e-14)
+    np.testing.assert_allclose(dd.node_arclengths(m, y), sol["s"], atol=1e-15)
     assert abs(float(_energy(y, sc, p, m)) - sol["energy"]) < 1e-13
     ob = _observables(y, sc, p, m)
     assert abs(float(ob.alpha) - sol["alpha"]) < 1e-13
@@ -153,7 +153,7 @@ def test_only_needed_terms_are_traced(scene, name, needed):
     base = dict(theta=1.7, w=1.5, D=2.0, omega=0.05, a_over_dy=0.1)
 
     def e(v):
-        return dd.energy(y, scene, HairParams(**{**base, name: v}), m)
+        return dd.energy(scene, HairParams(**{**base, name: v}), m, y)
 
     assert _uses_input(e, base[name]) == needed
     assert (float(jax.grad(e)(base[name])) != 0.0) == needed
@@ -168,13 +168,13 @@ def test_wetting_derivative_and_param_batching():
     s0 = float(dd.contact_height(y))
     th = np.array([70.0, 90.0, 115.0]) * DEG
     p = make_params(th, np.array([0.5, 1.5, 2.5]), 2.0)
-    dth = jax.vmap(jax.grad(lambda t, pw: dd.energy(y, sc, HairParams(t, pw, 2.0), m)))
+    dth = jax.vmap(jax.grad(lambda t, pw: dd.energy(sc, HairParams(t, pw, 2.0), m, y)))
     np.testing.assert_allclose(dth(p.theta, p.w), (1 - s0) * np.sin(th), rtol=1e-14)
-    batched = jax.jit(jax.vmap(lambda pp: dd.energy(y, sc, pp, m)))(
+    batched = jax.jit(jax.vmap(lambda pp: dd.energy(sc, pp, m, y)))(
         HairParams(p.theta, p.w, jnp.full(3, 2.0), jnp.zeros(3), jnp.zeros(3))
     )
     looped = [
-        float(dd.energy(y, sc, make_params(t, ww, 2.0), m)) for t, ww in zip(th, p.w, strict=True)
+        float(dd.energy(sc, make_params(t, ww, 2.0), m, y)) for t, ww in zip(th, p.w, strict=True)
     ]
     np.testing.assert_allclose(batched, looped, rtol=1e-15, atol=1e-16)
 
@@ -230,10 +230,10 @@ def test_prolong_reproduces_nested_configuration():
     coarse = dd.Mesh(1, 7, "exact")
     fine = dd.Mesh(3, 21, "exact")
     y = dd.initial_guess(sc, p, coarse, 0.4, lambda s: 5 * DEG + 0.7 * s * (2.0 - s) ** 2)
-    yf = dd.prolong(y, sc, p, coarse, fine)
+    yf = dd.prolong(sc, p, coarse, fine, y)
     assert float(dd.contact_height(yf)) == pytest.approx(0.4, abs=1e-15)
     np.testing.assert_allclose(
-        dd.node_angles(yf, sc, p, fine)[3::3], dd.node_angles(y, sc, p, coarse)[1:], atol=1e-14
+        dd.node_angles(sc, p, fine, yf)[3::3], dd.node_angles(sc, p, coarse, y)[1:], atol=1e-14
     )
     assert float(_energy(yf, sc, p, fine)) == pytest.approx(
         float(_energy(y, sc, p, coarse)), abs=1e-14
@@ -254,9 +254,9 @@ def test_encode_decode_round_trip(s0, amp, n_lower, n_upper):
     p = _params(sc, 100.0, 1.0, 2.0, 3.0)
     m = dd.Mesh(n_lower, n_upper)
     y = dd.initial_guess(sc, p, m, s0, lambda s: 3 * DEG + amp * jnp.sin(3.0 * s))
-    s = dd.node_arclengths(y, m)
+    s = dd.node_arclengths(m, y)
     np.testing.assert_allclose(
-        dd.node_angles(y, sc, p, m), 3 * DEG + amp * np.sin(3.0 * s), atol=1e-13
+        dd.node_angles(sc, p, m, y), 3 * DEG + amp * np.sin(3.0 * s), atol=1e-13
     )
     assert float(dd.contact_height(y)) == pytest.approx(s0, abs=1e-14)
 
@@ -269,15 +269,15 @@ def test_positions_are_consistent_with_the_energy(rule):
     p = _params(sc, 100.0, 1.5, 2.0, 5.0)
     m = dd.Mesh(3, 20, rule)
     y = dd.initial_guess(sc, p, m, 0.4, lambda s: 5 * DEG + 0.8 * s * (2.0 - s))
-    x, z = dd.positions(y, sc, p, m)
-    dx, dz, _ = dd._upper_chord(y, sc, p, m)
+    x, z = dd.positions(sc, p, m, y)
+    dx, dz, _ = dd._upper_chord(sc, p, m, y)
     assert float(x[-1] - x[3]) == pytest.approx(float(dx), abs=1e-15)
     assert float(z[-1] - z[3]) == pytest.approx(float(dz), abs=1e-15)
-    assert float(x[-1]) == pytest.approx(float(dd.observables(y, sc, p, m).x_tip), abs=1e-15)
+    assert float(x[-1]) == pytest.approx(float(dd.observables(sc, p, m, y).x_tip), abs=1e-15)
     straight = dd.initial_guess(Scene("P1"), p, m, 0.4)
-    x, z = dd.positions(straight, Scene("P1"), p, m)
+    x, z = dd.positions(Scene("P1"), p, m, straight)
     np.testing.assert_allclose(x, 0.0, atol=1e-16)
-    np.testing.assert_allclose(z, dd.node_arclengths(straight, m), atol=1e-15)
+    np.testing.assert_allclose(z, dd.node_arclengths(m, straight), atol=1e-15)
 
 
 # Derivatives that other modules take of the energy: Hessians and Hessian-vector products at
@@ -309,7 +309,7 @@ def _case_derivatives(name, rule):
     y_end = jnp.zeros(m.n_vars).at[0].set(0.5 * math.pi)  # s0 = 1, straight hair (F)
 
     def e(v, q):
-        return dd.energy(v, sc, q, m)
+        return dd.energy(sc, q, m, v)
 
     grad_y = jax.grad(e)
     eye = jnp.eye(m.n_vars)

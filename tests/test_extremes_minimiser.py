@@ -115,7 +115,8 @@ def test_extreme_segment_counts():
         res = mm.minimise(scene, p, dd.mesh(n), s0=0.3)
         assert np.all(np.isfinite(np.asarray(res.energy)))
         assert np.all(np.asarray(res.converged)), mm.summary(res)
-        g = jax.vmap(jax.grad(dd.energy), in_axes=(0, None, 0, None))(res.y, scene, p, dd.mesh(n))
+        grad_e = jax.grad(dd.energy, argnums=3)
+        g = jax.vmap(grad_e, in_axes=(None, 0, None, 0))(scene, p, dd.mesh(n), res.y)
         assert np.all(np.isfinite(np.asarray(g)))
         out[n] = res
     assert np.all(np.asarray(out[8].state) == np.asarray(out[1024].state))

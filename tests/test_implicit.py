@@ -54,7 +54,7 @@ def _obs_fn(scene, mesh):
     """OUTS of the implicit solution at parameter vector pv (FIELDS order) from y_star."""
 
     def f(pv, y):
-        s = im.solution(scene, mesh, HairParams(*(pv[i] for i in range(5))), y)
+        s = im.solution(scene, HairParams(*(pv[i] for i in range(5))), mesh, y)
         return jnp.stack([getattr(s, k) for k in OUTS])
 
     return f
@@ -67,7 +67,7 @@ def _observables(scene, mesh):
 
 
 OBS, JAC = _observables(SC, MESH)
-SOLVE_ONE = jax.jit(lambda p, y: im.solution(SC, MESH, p, y))
+SOLVE_ONE = jax.jit(lambda p, y: im.solution(SC, p, MESH, y))
 
 
 def _one(p0):
@@ -76,7 +76,7 @@ def _one(p0):
 
 def _hess_eig(scene, mesh):
     return jax.jit(
-        jax.vmap(lambda p, y: jnp.linalg.eigvalsh(im.energy_hessian(scene, mesh, p, y))[0])
+        jax.vmap(lambda p, y: jnp.linalg.eigvalsh(im.energy_hessian(scene, p, mesh, y))[0])
     )
 
 
@@ -341,7 +341,7 @@ def test_convergence_order_to_analytic():
         mesh = dd.mesh(n)
         _, jac = _observables(SC, mesh)
         r = mm.minimise(SC, _params([P_TILT]), mesh, s0=0.23, options=OPT)
-        s = jax.jit(lambda p, y, m=mesh: im.solution(SC, m, p, y))(p0, r.y[0])
+        s = jax.jit(lambda p, y, m=mesh: im.solution(SC, p, m, y))(p0, r.y[0])
         J = np.asarray(jac(jnp.asarray(P_TILT), r.y[0]))
         errs.append(np.abs(np.r_[J[0, :4], float(s.dtheta_eq_ds0)] - ref))
     errs = np.array(errs)

@@ -258,8 +258,8 @@ def _second_order_tests(scene, mesh, params, y):
 
     def one(p, yy):
         return (
-            mm._second_order(scene, mesh, p, yy, "ends")[1],
-            mm._second_order(scene, mesh, p, yy, "all")[1],
+            mm._second_order(scene, p, mesh, yy, "ends")[1],
+            mm._second_order(scene, p, mesh, yy, "all")[1],
         )
 
     return jax.vmap(one)(params, y)
@@ -322,7 +322,7 @@ def test_failures_are_flagged_not_raised():
     r = mm.minimise(Scene("P2"), p2, SMALL, s0=0.3)
     assert list(np.asarray(r.failure)) == [mm.HAIRS_TOUCH, mm.OK]
     assert int(r.state[0]) == mm.STATE_NONE and bool(r.converged[1])
-    for code in range(8):
+    for code in mm.FAILURES:  # the minimiser's codes (jaxhair.results: distinct bits)
         assert mm.failure_reason(code) and "unknown" not in mm.failure_reason(code)
     assert "unknown" in mm.failure_reason(99)
     assert [mm.state_name(c) for c in range(6)] == ["none", "P1", "P2", "F", "C", "U"]

@@ -59,8 +59,8 @@ _P1T = jh.Scene("P1", tilted=True)
 
 @jax.jit
 def _energies_and_angles(Y, p):
-    e = jax.vmap(lambda y, q: dd.energy(y, _P1T, q, MESH))(Y, p)
-    psi = jax.vmap(lambda y, q: dd.node_angles(y, _P1T, q, MESH))(Y, p)
+    e = jax.vmap(lambda y, q: dd.energy(_P1T, q, MESH, y))(Y, p)
+    psi = jax.vmap(lambda y, q: dd.node_angles(_P1T, q, MESH, y))(Y, p)
     return e, psi
 
 
@@ -120,7 +120,7 @@ _P2 = jh.Scene("P2")
 
 @jax.jit
 def _p2_analytic(p, s0, y):
-    e = jax.vmap(lambda yy, q: dd.energy(yy, _P2, q, MESH))(y, p)
+    e = jax.vmap(lambda yy, q: dd.energy(_P2, q, MESH, yy))(y, p)
     geo = jh.hair_geometry(_P2, p, s0)
     return jh.free_energy(_P2, p, s0), jh.theta_eq(_P2, p, s0), e, geo
 
@@ -166,9 +166,9 @@ def _perturbed_energies(Y, p, dY):
     """Energies at y and at y + each of the perturbations dY (B, K, n)."""
 
     def one(y, q, d):
-        e0 = dd.energy(y, _P1T, q, MESH)
-        ek = jax.vmap(lambda dk: dd.energy(y + dk, _P1T, q, MESH))(d)
-        g = jax.grad(dd.energy)(y, _P1T, q, MESH)
+        e0 = dd.energy(_P1T, q, MESH, y)
+        ek = jax.vmap(lambda dk: dd.energy(_P1T, q, MESH, y + dk))(d)
+        g = jax.grad(dd.energy, argnums=3)(_P1T, q, MESH, y)
         return e0, ek, g
 
     return jax.vmap(one)(Y, p, dY)

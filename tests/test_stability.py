@@ -93,7 +93,7 @@ def points(exact):
     start = jax.jit(jax.vmap(lambda pp, s0: stb.exact_start(SCENE, pp, MESH, s0)))
     opts = minimise.SolverOptions(hessian_check="none")
     res = minimise.minimise(SCENE, p, MESH, start(p, jnp.asarray(s)), options=opts)
-    cl = jax.tree.map(np.asarray, stb.classify(SCENE, p, res, MESH))
+    cl = jax.tree.map(np.asarray, stb.classify(SCENE, p, MESH, res))
     return th, w, s, cl, rows, np.asarray(res.y)
 
 
@@ -202,7 +202,7 @@ def test_free_hessian_interior_matches_finite_differences(points):
     def grad_phys(v):  # gradient of E(s0, q)
         def e(u):
             zeta = jnp.arcsin(jnp.sqrt(u[0]))
-            return discrete.energy(jnp.concatenate([zeta[None], u[1:]]), SCENE, prm, MESH)
+            return discrete.energy(SCENE, prm, MESH, jnp.concatenate([zeta[None], u[1:]]))
 
         return jax.grad(e)(v)
 
@@ -212,7 +212,7 @@ def test_free_hessian_interior_matches_finite_differences(points):
     eye = h * jnp.eye(MESH.n_vars)
     g = jax.jit(jax.vmap(grad_phys))
     fd = np.asarray(g(v0 + eye) - g(v0 - eye)).T / (2 * h)
-    st = jax.jit(lambda v: stb.free_hessian(v, SCENE, prm, MESH))(y)
+    st = jax.jit(lambda v: stb.free_hessian(SCENE, prm, MESH, v))(y)
     np.testing.assert_allclose(np.asarray(st.hessian), 0.5 * (fd + fd.T), atol=1e-6)
     assert abs(float(st.min_eigenvalue) - cl.min_eigenvalue[i]) < 1e-12
     assert np.all(np.asarray(st.free)) and int(st.bound) == 0
