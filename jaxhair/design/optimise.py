@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from functools import partial
 from typing import NamedTuple
 
@@ -20,6 +21,8 @@ from jaxhair.design.sensitivity import (
     _cusp_scalar,
 )
 from jaxhair.design.verify import (
+    CuspVerification,
+    WindowVerification,
     _verify_cusp,
     _verify_window,
 )
@@ -162,7 +165,9 @@ class RobustDesign(NamedTuple):
         objective: final objective (margin + barrier_weight * barrier - penalty) [rad].
         path: dict of numpy arrays per step: ``w, D, omega, objective, margin, barrier, theta_lo,
             theta_hi, clearance`` (step 0 is the initial design).
-        verification: dict from a fresh analytic forward solve at the optimum: equilibria at
+        verification: :class:`jaxhair.design.WindowVerification` (a read-only mapping with
+            ``.ok``; empty with ``verify=False``) from a fresh analytic forward solve at the
+            optimum: equilibria at
             theta_Y (:func:`jaxhair.analytic.equilibria`),
             :func:`jaxhair.verdicts.analytic_verdict_grid` at theta_lo +- 0.5 deg, theta_Y,
             theta_hi +- 0.5 deg (and theta_Y over w/1.1..1.1 w),
@@ -183,7 +188,7 @@ class RobustDesign(NamedTuple):
     window: P1Window
     objective: float
     path: dict
-    verification: dict
+    verification: Mapping
     verified: bool
 
 
@@ -308,7 +313,9 @@ def robust_suspension(
     obj, u, _, win = best
     w, D, om = (float(x) for x in _to_design(u, omega_max, cfg.tilt))
     path = {k: np.asarray(v) for k, v in zip(keys, zip(*rows, strict=True), strict=True)}
-    ver = _verify_window(three_d, theta_y, w, D, om, float(a), float(aL), win) if verify else {}
+    ver = WindowVerification({})
+    if verify:
+        ver = _verify_window(three_d, theta_y, w, D, om, float(a), float(aL), win)
     verified = bool(ver) and bool(win.exists) and ver.ok
     lam = None if elastocapillary_length is None else float(elastocapillary_length)
     L = None if lam is None else w * lam
@@ -342,7 +349,8 @@ class HydrophilicDesign(NamedTuple):
         three_d, a_over_dy, a_over_L: the scene.
         path: dict of numpy arrays per step: ``D, omega, theta_cusp, w_cusp, clearance,
             objective``.
-        verification: fresh analytic and discrete forward solves at the optimum (see
+        verification: :class:`jaxhair.design.CuspVerification` (mapping with ``.ok``): fresh
+            analytic and discrete forward solves at the optimum (see
             :func:`most_hydrophilic`).
         verified: all verification checks passed.
     """
@@ -357,7 +365,7 @@ class HydrophilicDesign(NamedTuple):
     a_over_dy: float
     a_over_L: float
     path: dict
-    verification: dict
+    verification: Mapping
     verified: bool
 
 
@@ -460,7 +468,9 @@ def most_hydrophilic(
     D, om = float(D), float(om)
     path = {k: np.asarray(v) for k, v in zip(keys, zip(*rows, strict=True), strict=True)}
     theta_c, w_c = float(cp.theta), float(cp.w)
-    ver = _verify_cusp(three_d, theta_c, w_c, D, om, float(a), float(aL)) if verify else {}
+    ver = CuspVerification({})
+    if verify:
+        ver = _verify_cusp(three_d, theta_c, w_c, D, om, float(a), float(aL))
     verified = bool(ver) and ver.ok
     return HydrophilicDesign(
         theta_cusp=theta_c,
