@@ -25,6 +25,7 @@ LAYERS = {
     # 1: special functions and scalar roots
     "elliptic": 1,
     "roots": 1,
+    "programs": 1,
     # 2: closed forms of the paper
     "closed_forms": 2,
     # 3: the exact core
