@@ -736,7 +736,11 @@ def minimise_point(scene, params, mesh, y0=None, *, s0=0.5, options=None) -> Min
 
 
 TRACE_COUNT = {"minimise": 0}  # incremented on every trace of the batched core (tests)
-_COMPILED = {}  # (scene, mesh, options, batch size, dtype) -> compiled executable
+_COMPILED = {}  # (scene, mesh, options, batch size, dtype) -> executable, least recent first
+# Executables kept (the least recently used is dropped): each holds ~500 memory maps of the
+# process (runtime.memory_map_count) and jax.clear_caches() does not release these, so a long
+# session over many meshes or batch sizes must not keep them all (vm.max_map_count).
+MAX_COMPILED = 8
 
 
 @partial(jax.jit, static_argnums=(0, 1, 2))
@@ -765,7 +769,7 @@ def minimise(
         options: :class:`SolverOptions`; default :func:`default_options` of the dtype.
 
     Returns one :class:`MinimiseResult` with the batch shape. One compilation per scene, mesh,
-    options and batch size (cached for the session); ``wall_time`` is the measured solve time
+    options and batch size (the last ``MAX_COMPILED`` are kept); ``wall_time`` is the solve time
     of the whole batch, ``compile_time`` the compilation time paid by this call. For an error
     estimate of the discretisation (and Richardson extrapolation in N) use
     :func:`jaxhair.extrapolate.solve`.
@@ -780,12 +784,16 @@ def minimise(
     jax.block_until_ready((pf, y0f))
     key = (scene, mesh, options, math.prod(shape), jnp.dtype(y0f.dtype).name)
     compile_time = 0.0
-    if key not in _COMPILED:
+    executable = _COMPILED.pop(key, None)
+    if executable is None:
         t0 = time.perf_counter()
-        _COMPILED[key] = _minimise_core.lower(scene, mesh, options, pf, y0f).compile()
+        executable = _minimise_core.lower(scene, mesh, options, pf, y0f).compile()
         compile_time = time.perf_counter() - t0
+    _COMPILED[key] = executable  # now the most recently used
+    while len(_COMPILED) > MAX_COMPILED:
+        del _COMPILED[next(iter(_COMPILED))]
     t1 = time.perf_counter()
-    res = jax.block_until_ready(_COMPILED[key](pf, y0f))
+    res = jax.block_until_ready(executable(pf, y0f))
     t2 = time.perf_counter()
     dtype = y0f.dtype
     return _unflatten(res, shape)._replace(

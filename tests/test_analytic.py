@@ -23,19 +23,18 @@ except ImportError:  # pragma: no cover - run from the repository root
 DEG = math.pi / 180.0
 
 # (state, s0, w, D, omega) points covering P1, P1 with tilt (both signs), P2, stiff and floppy.
-# One case per scene in the default run (each costs a scipy reference minimisation and a
-# compile); the others are slow-marked.
-SLOW = pytest.mark.slow
+# The cases of a scene share one compiled shape solve (scalar inputs); each costs a scipy
+# reference minimisation (~1 s).
 REFERENCE_CASES = [
     ("P1", 0.6, 1.5, 2.0, 0.0),
-    pytest.param("P1", 0.2, 0.8, 2.0, 0.0, marks=SLOW),
+    ("P1", 0.2, 0.8, 2.0, 0.0),
     ("P1", 0.5, 1.0, 2.0, 5 * DEG),
-    pytest.param("P1", 0.5, 1.0, 2.0, -5 * DEG, marks=SLOW),
-    pytest.param("P1", 0.3, 3.0, 3.0, 0.0, marks=SLOW),
-    pytest.param("P1", 0.8, 0.3, 1.0, 0.0, marks=SLOW),
+    ("P1", 0.5, 1.0, 2.0, -5 * DEG),
+    ("P1", 0.3, 3.0, 3.0, 0.0),
+    ("P1", 0.8, 0.3, 1.0, 0.0),
     ("P2", 0.4, 2.0, 2.0, 0.0),
-    pytest.param("P2", 0.1, 1.0, 2.0, 0.0, marks=SLOW),
-    pytest.param("P2", 0.7, 2.5, 4.0, 0.0, marks=SLOW),
+    ("P2", 0.1, 1.0, 2.0, 0.0),
+    ("P2", 0.7, 2.5, 4.0, 0.0),
 ]
 
 
@@ -69,7 +68,7 @@ def test_free_energy_matches_independent_discretisation(state, s0, w, D, omega):
 
 @pytest.mark.parametrize(
     "state,omega",
-    [("P1", 0.0), pytest.param("P1", 5 * DEG, marks=SLOW), pytest.param("P2", 0.0, marks=SLOW)],
+    [("P1", 0.0), ("P1", 5 * DEG), ("P2", 0.0)],
 )
 def test_suspended_end_has_zero_energy(state, omega):
     """At s0 = 1 the hair is straight, alpha = pi/2 and F = 0 (PHYSICS.md check)."""
@@ -82,9 +81,7 @@ def test_suspended_end_has_zero_energy(state, omega):
     assert_close(sh.k, math.cos((math.pi / 2 - omega) / 2), atol=1e-14, what="k(1)")
 
 
-@pytest.mark.parametrize(
-    "state,omega", [("P1", 0.0), pytest.param("P1", 5 * DEG, marks=SLOW), ("P2", 0.0)]
-)
+@pytest.mark.parametrize("state,omega", [("P1", 0.0), ("P1", 5 * DEG), ("P2", 0.0)])
 def test_energy_derivative_is_young_force(state, omega):
     """dF/ds0 = cos(theta) - cos(theta_eq(s0)) (PHYSICS.md identity), by autodiff through the
     implicit root, at several s0: checks F, theta_eq and the implicit derivative together."""
@@ -132,7 +129,6 @@ def test_loop_vmap_jit_agree():
     assert_loop_vmap_jit_agree(fun, (s0, w, omega))
 
 
-@pytest.mark.slow
 def test_critical_point_is_where_fold_becomes_continuous():
     """w0 = sqrt(L/D) = 1/sqrt(2) for D = 2 (eq. criticalPoint): d theta_eq/d s0 at s0 = 1
     changes sign there, equal to 1/D - w^2 (eq. thetaPrime), and the P1 -> F fold leaves s0 = 1."""
@@ -185,7 +181,6 @@ def test_depinning_closed_form_matches_generic_solution_and_ends_at_critical_poi
     assert abs(observed_order(gaps, 1 / deltas) - 0.5) < 0.1 and gaps[-1] < 0.015
 
 
-@pytest.mark.slow
 def test_rigid_inclined_is_small_w_limit_of_p1_plus():
     """eq. rigidInclined is the w -> 0 limit of the P1+ equilibrium (90 < theta < 90 + Omega)."""
     scene = jh.Scene("P1", tilted=True)
@@ -214,7 +209,6 @@ def test_cassie_angle_is_90_near_57_deg():
     assert_close(jh.young_from_anti_cassie(jh.anti_cassie_angle(t, 0.25), 0.25), t, atol=1e-10)
 
 
-@pytest.mark.slow
 def test_equilibrium_matches_free_s0_discrete_minimum():
     """An interior analytic equilibrium that is stable agrees with the discrete minimum over s0."""
     scene = jh.Scene("P1")
@@ -247,7 +241,6 @@ def test_equilibria_classification_at_known_points():
     assert not bool(eq.suspended_metastable)
 
 
-@pytest.mark.slow
 def test_doublet_boundaries():
     """P2 -> U at theta = 90 deg for every w (theta_eq(0) = 90 deg, paper Sec. Doublets), the
     P2 shape does not depend on D, and U -> C lies below 90 deg."""
@@ -316,7 +309,7 @@ def test_buckling_threshold_solves_the_laplace_shape_equation():
 
 @pytest.mark.parametrize(
     "state,omega",
-    [("P1", 0.0), pytest.param("P1", -5 * DEG, marks=SLOW), pytest.param("P2", 0.0, marks=SLOW)],
+    [("P1", 0.0), ("P1", -5 * DEG), ("P2", 0.0)],
 )
 def test_closed_form_geometry_matches_integrated_profile(state, omega):
     """The closed-form contact and tip positions equal the trapezoid integral of the exact

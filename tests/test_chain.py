@@ -21,9 +21,8 @@ from jaxhair import discrete as dd
 from jaxhair import stability as stb
 from jaxhair.params import HairParams, Scene
 
-# Heavy (minutes on 2 cores): every test is marked slow (run with `pytest -m slow`) except the
-# band check at a point inside and points outside the unstable band, which runs by default
-# (one compiled batch, ~20 s on 2 loaded cores).
+# Compilation dominates: the P1 and P2 batches (fixtures p1, p2) are computed once and most tests
+# assert on them; the others reuse their compiled shapes where they can.
 
 DEG = math.pi / 180.0
 D = 2.0
@@ -105,7 +104,6 @@ def _random_cell(spec, rng, s0=0.6, scale=0.3):
 # ---------------------------------------------------------------- energy and reductions
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("omega", [0.0, 5 * DEG, -5 * DEG])
 def test_one_hair_cell_is_the_single_hair_energy(omega):
     """M = 1 (a = tip, b = s0): exactly jaxhair.discrete's P1 energy, midpoint rule, same mesh,
@@ -128,7 +126,6 @@ def test_one_hair_cell_is_the_single_hair_energy(omega):
         assert abs(float(ch.energy(x, spec, p)) - float(dd.energy(y, scene, p, mesh))) < 1e-13
 
 
-@pytest.mark.slow
 def test_doublet_cell_is_twice_the_single_hair_doublet():
     """M = 2 with gap 0 (tip, tip) and gap 1 (s0, s0), mirror-image hairs: twice the single-hair
     P2 energy, |Lambda| - D = -(x(1) - x(s0)) per hair."""
@@ -191,7 +188,6 @@ def _reference_chain_energy(cells, spec, theta, w, d):
     return e
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("name", ["P1x3", "P2x2", "Q1x2", "Ux2"])
 def test_nonuniform_chain_against_reference(name):
     """Chains of 3-4 hairs with different random shapes and contacts in every hair (the coupling
@@ -209,7 +205,6 @@ def test_nonuniform_chain_against_reference(name):
     assert abs(e - _reference_chain_energy(np.asarray(cells), spec, theta, w, D)) < 1e-12
 
 
-@pytest.mark.slow
 def test_flat_states():
     """Straight hairs: F (tips everywhere) has E = 0; U (one flooded gap per pair) has
     E = -D (1 + cos theta) - 2 cos theta per pair; P1 at s0 has -(1 - s0) cos(theta) + the
@@ -225,7 +220,6 @@ def test_flat_states():
     assert abs(e - (-0.7 * math.cos(theta) + math.hypot(D, 0.7) - D)) < 1e-14
 
 
-@pytest.mark.slow
 def test_spec_validation():
     with pytest.raises(ValueError, match="mesh pieces"):
         ch.ChainSpec((ch.Gap("tip", "free"),), ((16,),))
@@ -238,7 +232,6 @@ def test_spec_validation():
 # ---------------------------------------------------------------- equilibria and Bloch blocks
 
 
-@pytest.mark.slow
 def test_equilibria_converge_and_match_analytic(p1, p2, exact):
     """The polished states are critical points of the full periodic energy, their angle is the
     exact theta_eq(s0) = pi - alpha + psi0 to O(h^2) (N = 16: 1e-3 rad), the doublet's two
@@ -252,7 +245,6 @@ def test_equilibria_converge_and_match_analytic(p1, p2, exact):
         np.testing.assert_allclose(np.asarray(st.pin_margin), teq - beta, atol=2e-3)
 
 
-@pytest.mark.slow
 def test_k0_block_is_the_single_hair_stability(p1, p2, exact):
     """The k = 0 block's lowest eigenvalue has the sign of d theta_eq/d s0 (paper eq.
     stabilityYoung), from central differences of the exact theta_eq, for P1 and P2."""
@@ -303,7 +295,6 @@ def test_k0_spectrum_equals_single_hair_free_hessian(p1):
         assert abs(lam_single[0] - float(st.lam_k0[i])) < 1e-9
 
 
-@pytest.mark.slow
 def test_doublet_against_all_wavenumbers(p2):
     """P2: the stable doublets (before the fold) are stable at every k, the weakest mode being
     k = 0; beyond the fold the k = 0 block is unstable. Tips joined: pinned."""
@@ -313,7 +304,6 @@ def test_doublet_against_all_wavenumbers(p2):
     assert np.all(np.asarray(st.pin_margin) > 0)
 
 
-@pytest.mark.slow
 def test_bloch_blocks_equal_dense_chain(p1, p2):
     """A chain of K cells has exactly the union of the Bloch spectra at k = 2 pi j / K: P1 with
     K = 4 hairs at the in-band point, P2 with K = 2 cells (4 hairs)."""
@@ -331,7 +321,6 @@ def test_bloch_blocks_equal_dense_chain(p1, p2):
         np.testing.assert_allclose(edge(x, spec, p), lam[copies:], atol=1e-11)
 
 
-@pytest.mark.slow
 def test_fixed_theta_newton_reproduces_contact_path(p1):
     """Newton at fixed theta (the state the user asks for by its angle), started from the exact
     shape, lands on the state of the contact parametrisation, with the same verdict."""
@@ -343,7 +332,6 @@ def test_fixed_theta_newton_reproduces_contact_path(p1):
     np.testing.assert_allclose(st2.lam_k, st.lam_k[np.asarray(idx)], atol=1e-10)
 
 
-@pytest.mark.slow
 def test_loop_vmap_jit_agree(p1):
     """Energy and the lowest Bloch eigenvalues of the in-band and deep states: a Python loop
     of jitted calls, vmap(jit) and jit(vmap) agree."""
@@ -367,10 +355,9 @@ def test_loop_vmap_jit_agree(p1):
             np.testing.assert_allclose(np.asarray(a), b, rtol=1e-12, atol=1e-14)
 
 
-# ---------------------------------------------------------------- slow: convergence, long chains
+# ---------------------------------------------------------------- convergence, long chains
 
 
-@pytest.mark.slow
 def test_band_converges_in_n():
     """The band at w = 0.8: its edges in s0 (k = 0 and k = pi crossings) for N = 16 and 32 agree
     to 5e-4 and its width in theta to 5%; at w = 0.9 (> w*) there is no band."""
@@ -392,33 +379,36 @@ def test_band_converges_in_n():
     assert abs(out[16][0] - out[32][0]) < 5e-4 and abs(out[16][1] - out[32][1]) < 5e-4
     assert abs(out[16][2] / out[32][2] - 1) < 0.05
     spec = ch.p1_spec(8, 8)
-    s = jnp.linspace(0.78, 0.84, 31)
+    s = jnp.linspace(0.78, 0.84, 61)  # the batch size above: the N = 16 program is reused
     _, lam0, lampi, _, _ = ch.edges_at_contact(spec, _params(jnp.full(s.shape, 0.9)), s)
     first = lambda v: int(np.argmax(np.asarray(v) < 0))  # noqa: E731
     assert first(lampi) >= first(lam0)
 
 
-@pytest.mark.slow
-def test_long_chains_see_the_band():
+def test_long_chains_see_the_band(p1):
     """Dense chains of M = 2, 3 and 16 hairs at the in-band point: every even chain contains
     k = pi and is unstable; the dense lowest eigenvalue equals the Bloch minimum for each M."""
-    s0 = jnp.asarray([0.889])
-    pol, _ = ch.stability_at_contact(SPEC1, _params(jnp.asarray([0.8])), s0, K9)
-    p = _params(jnp.asarray(0.8), pol.theta[0])
+    w, _, pol, _ = p1  # the in-band state (w = 0.8, s0 = 0.889) of the shared P1 batch
+    x = pol.x[IN_BAND]
+    p = _params(jnp.asarray(w[IN_BAND]), pol.theta[IN_BAND])
+    hessian = jax.jit(ch.chain_hessian, static_argnums=1)
+    # one compiled spectrum for every M: the M chain wavenumbers padded to 16 with k = 0
+    # (already among them), which leaves the minimum unchanged
+    spectrum = jax.jit(lambda k: jnp.min(ch.bloch_spectrum(x, SPEC1, p, k)))
     for m in (2, 3, 16):
-        dense = np.linalg.eigvalsh(
-            np.asarray(ch.chain_hessian(ch.replicate(pol.x[0], m), SPEC1, p))
-        )[0]
-        bloch = float(jnp.min(ch.bloch_spectrum(pol.x[0], SPEC1, p, ch.chain_wavenumbers(m))))
+        dense = np.linalg.eigvalsh(np.asarray(hessian(ch.replicate(x, m), SPEC1, p)))[0]
+        k = jnp.zeros(16).at[:m].set(ch.chain_wavenumbers(m))
+        bloch = float(spectrum(k))
         assert abs(dense - bloch) < 1e-10
         if m % 2 == 0:
             assert dense < 0
 
 
-@pytest.mark.slow
 def test_periodic_stability_from_theta():
     """The user-facing driver: from (theta, w) via analytic.equilibria to the verdict."""
-    p = HairParams(jnp.asarray([100 * DEG, 70 * DEG]), jnp.asarray([1.5, 1.5]), D)
+    # the leaf shapes of test_fixed_theta_newton_reproduces_contact_path: its compiled
+    # stability_at_theta serves the driver's second step
+    p = _params(jnp.asarray([1.5, 1.5]), jnp.asarray([100 * DEG, 70 * DEG]))
     s0, pol, st = ch.periodic_stability("P1", p, n_lower=8, n_upper=8, k=K9)
     assert np.all(np.isfinite(s0)) and np.all(np.asarray(st.stable))
     np.testing.assert_allclose(pol.theta, p.theta)

@@ -154,7 +154,6 @@ def test_boundaries_json_contract(boundaries_json):
         assert np.all((pts[:, 0] > 0) & (pts[:, 0] < 180)) and np.all(pts[:, 1] >= 0), name
 
 
-@pytest.mark.slow
 def test_boundaries_fold_is_the_maximum_of_theta_eq(boundaries_json):
     """A point of the P -> F curve against an independent dense scan of theta_eq(s0)."""
     pts = np.asarray(boundaries_json["curves"]["P->F"])
@@ -189,7 +188,6 @@ def test_phase_writes_png_and_data(tmp_path):
         assert pm[i, j] == bool(np.any(np.asarray(eq.stable & eq.pinned))), (i, j)
 
 
-@pytest.mark.slow
 def test_phase_discrete_marks_disagreements(tmp_path):
     out = tmp_path / "p1d.png"
     argv = ["phase", "--grid", "5x4", "--discrete", "--n", "16", "--out", str(out), "--quiet"]
@@ -201,7 +199,6 @@ def test_phase_discrete_marks_disagreements(tmp_path):
     assert json.loads(out.with_suffix(".json").read_text())["n_segments"] == 16
 
 
-@pytest.mark.slow
 def test_boundaries_json_p2_has_no_cusp(capsys):
     assert cli.main(["boundaries", "--state", "P2", "--D", "2", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)

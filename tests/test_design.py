@@ -61,7 +61,6 @@ def test_fold_derivatives_match_finite_differences(fold):
     assert np.all(np.asarray(fold.dtheta.a_over_dy) == 0.0)  # 2D
 
 
-@pytest.mark.slow
 def test_depinning_and_cusp_derivatives():
     """Depinning point at given s0 (w solved): IFT vs central differences. Its s0 = 0 point is the
     cusp: equal to eq. cusp at omega = 0 (whose plain jax.grad, custom_root through
@@ -182,7 +181,6 @@ def _cfg(**kw):
     return {k: jnp.asarray(v, float) for k, v in cfg.items()}  # as robust_suspension builds it
 
 
-@pytest.mark.slow
 def test_robust_objective_gradient_matches_finite_differences():
     """The design objective (soft-min margin + barrier, from the P1 window) and its gradient in
     the unconstrained design variables (log w, log D, atanh(omega/omega_max))."""
@@ -201,7 +199,6 @@ def test_robust_objective_gradient_matches_finite_differences():
     assert np.all(rel_abs_error(np.asarray(g), np.asarray(fd), floor=1e-2) < 1e-5), (g, fd)
 
 
-@pytest.mark.slow
 def test_cusp_objective_gradient_matches_finite_differences():
     """The most-hydrophilic objective (cusp Young angle + clearance penalty) and its gradient in
     (log D, atanh(omega/omega_max)); the cusp equals the s0 = 0 depinning point."""
@@ -228,7 +225,6 @@ def test_cusp_objective_gradient_matches_finite_differences():
     assert np.all(rel_abs_error(np.asarray(g), np.asarray(fd), floor=1e-2) < 1e-6), (g, fd)
 
 
-@pytest.mark.slow
 def test_short_optax_run_improves_and_verifies():
     """A few Adam steps lower the cusp (most hydrophilic design), and the fresh forward solves at
     the result agree (analytic: equilibria above the cusp, sweep verdicts below it for 15 w, the
@@ -245,7 +241,6 @@ def test_short_optax_run_improves_and_verifies():
     assert v["discrete_theta_shift"] < 0.25 * DEG
 
 
-@pytest.mark.slow
 def test_short_robust_run_improves_and_verifies():
     """The same for the robust-suspension design (margin to the nearest P1 boundary at
     theta_Y = 70 deg), with physical units from the elastocapillary length."""
@@ -259,7 +254,6 @@ def test_short_robust_run_improves_and_verifies():
 # ----------------------------------------------------------------- slow: 3D, other boundaries
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize(
     "kind,at",
     [("fold", [2.5, 4.0]), ("depinning", [0.1, 0.3]), ("collapse", [3.0, 5.0]), ("cusp", [0.0])],
@@ -286,7 +280,6 @@ def test_three_d_boundary_derivatives(kind, at):
         assert np.all(rel_abs_error(ift, fd) < 1e-5), (ift, fd)
 
 
-@pytest.mark.slow
 def test_unzip_and_collapse_derivatives():
     scu = jh.Scene("P2")
     w = jnp.array([1.0, 2.0])
@@ -303,7 +296,6 @@ def test_unzip_and_collapse_derivatives():
         assert np.all(rel_abs_error(ift, np.asarray(_fd(f, x))) < 1e-6)
 
 
-@pytest.mark.slow
 def test_plain_jax_grad_through_boundaries_agrees(fold):
     """jax.grad through boundaries.fold_curve / depinning_curve (custom_root, nested) equals the
     explicit IFT / envelope derivatives."""
@@ -314,7 +306,6 @@ def test_plain_jax_grad_through_boundaries_agrees(fold):
     assert float(rel_abs_error(g, dep.dtheta.omega[0])) < 1e-8
 
 
-@pytest.mark.slow
 def test_most_hydrophilic_results():
     """Converged designs: 2D vertical (eq. cusp) with the clearance bound, 2D tilted lower still,
     3D (a/Dy = 1/4, a = L/32) with tilt approaching theta_Y = 0."""

@@ -240,7 +240,6 @@ def test_prolong_reproduces_nested_configuration():
     )
 
 
-@pytest.mark.slow
 @settings(max_examples=10, deadline=None)
 @given(
     s0=st.floats(0.01, 0.99),

@@ -20,7 +20,7 @@ OMEGAS = tuple(math.radians(d) for d in (-30.0, 0.0, 30.0))
 S0S = (0.0, 1e-9, 0.3, 1 - 1e-9, 1.0)
 
 
-@pytest.mark.parametrize("state", ["P1", pytest.param("P2", marks=pytest.mark.slow)])
+@pytest.mark.parametrize("state", ["P1", "P2"])
 def test_extreme_grid_is_finite_or_flagged(state):
     pts = np.array(list(itertools.product(WS, DS, OMEGAS, S0S)))
     if state == "P2":
@@ -70,7 +70,6 @@ def test_critical_point_itself_is_regular():
 THETAS = tuple(math.radians(d) for d in (1.0, 60.0, 90.0, 120.0, 179.0))
 
 
-@pytest.mark.slow
 def test_theta_extremes_energy_equilibria_and_theta_gradient():
     """theta from 1 to 179 deg on a stiff-to-floppy grid: F(s0) and dF/dtheta are finite
     wherever the shape is ok (dF/dtheta = (1 - s0) sin theta exactly, since the shape does not
@@ -174,7 +173,7 @@ def _old_style_depinning_misses(scene, s0, D, a):
 
 @pytest.mark.parametrize(
     "a_over_dy",
-    [pytest.param(a, marks=pytest.mark.slow) for a in (0.17, 0.175, 0.18, 0.19)],
+    [0.17, 0.175, 0.18, 0.19],
 )
 def test_3d_depinning_finds_cusps_near_zero_young_angle(a_over_dy):
     """3D cusps at theta_Y of 0.2 to 11 deg (a/Dy = 0.17 .. 0.19, D = 2): the depinning curve's
@@ -251,7 +250,6 @@ def test_float32_verdict_warning_is_shown_once():
     assert precision.slope_verdict_reliable(np.array([1e-6]), np.float64).all()
 
 
-@pytest.mark.slow
 def test_float32_core_accuracy_in_subprocess():
     """The float32 comparison of benchmarks/bench_extremes.py --float32 (child process with
     JAX_ENABLE_X64=0) reproduces the accuracy stated in EXTREMES.md: theta_eq to 2e-6 rad, F to

@@ -36,8 +36,9 @@ def _points(state):
     return np.array(list(itertools.product(THETAS, WS, DS, oms, (0.5,))), float)
 
 
-# The full reduced grid (96 + 48 points) costs minutes of compile and analytic verdicts on the
-# shared 2-core machine: slow-marked; test_small_batch_default_run is its default-run version.
+# The reduced grid (96 + 48 points): one minimiser batch and one analytic verdict batch per
+# state, computed once and asserted on by the two tests below. (A 16-point P1 version of the
+# same check, test_small_batch_default_run, was a subset of this grid and is merged into it.)
 @pytest.fixture(scope="module", params=["P1", "P2"])
 def run16(request):
     state = request.param
@@ -45,30 +46,6 @@ def run16(request):
     return state, pts, bench.minimiser_check(state, pts, 16)
 
 
-@pytest.mark.slow
-def test_small_batch_default_run():
-    """Default-run version: 16 extreme P1 points (tilt +-30 deg, theta 1 .. 179 deg, w 1e-3 ..
-    50, D 0.05 .. 100) at N = 16: no unflagged failure, and every decided verdict agrees."""
-    pts = np.array(
-        [
-            (th, w, D, om, 0.5)
-            for th, w, D, om in zip(
-                (1.0, 60.0, 120.0, 179.0) * 4,
-                (1e-3, 0.5, 5.0, 50.0, 0.5, 5.0, 50.0, 1e-3, 5.0, 50.0, 1e-3, 0.5, 50.0,
-                 1e-3, 0.5, 5.0),
-                (2.0, 0.05, 100.0, 2.0) * 4,
-                (-30.0, 30.0) * 8,
-                strict=True,
-            )
-        ]
-    )  # fmt: skip
-    r = bench.minimiser_check("P1", pts, 16)
-    assert not r["unflagged"].any(), pts[r["unflagged"]]
-    assert np.asarray(r["res"].converged).mean() >= 0.5, mm.summary(r["res"])
-    assert r["decided"].sum() >= 4 and np.all(r["agree"][r["decided"]])
-
-
-@pytest.mark.slow
 def test_every_point_converges_finite_or_is_flagged(run16):
     """No unflagged failure (bench_extremes.minimiser_check: a converged point with a non-finite
     field or gradient of discrete.energy, |grad| > gtol, an analytic verdict contradicting it,
@@ -87,7 +64,6 @@ def test_every_point_converges_finite_or_is_flagged(run16):
     assert np.all((pts[fail, 2] < 1.0) | (pts[fail, 1] > 1.0)), pts[fail]
 
 
-@pytest.mark.slow
 def test_verdicts_agree_with_analytic_core(run16):
     """Where the analytic core can decide (bench_extremes.verdicts: every shape solve of its s0
     scan ok and the point farther than 2e-3 + 0.1 (w/N)^2 rad, the bound on the O(h^2) shift,
@@ -99,7 +75,6 @@ def test_verdicts_agree_with_analytic_core(run16):
     assert np.all(agree[decided]), pts[decided & ~agree]
 
 
-@pytest.mark.slow
 def test_extreme_segment_counts():
     """N = 8 and N = 1024 (the ends of the issue's range) on the same points: converged points
     agree in state, and their energies differ by no more than the O(h^2) discretisation error

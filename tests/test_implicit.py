@@ -301,7 +301,6 @@ def test_end_state_derivatives_are_those_of_the_end():
 # ----------------------------------------------------------------- slow: more scenes, order
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize(
     "scene,p0,s0_start,keys",
     [
@@ -319,7 +318,6 @@ def test_other_scenes_match_finite_differences(scene, p0, s0_start, keys):
     _check_fd(scene, MESH, p0, keys, s0_start, jac, 1e-6)
 
 
-@pytest.mark.slow
 def test_convergence_order_to_analytic():
     """Discrete ds0/d(theta, w, D, omega) and d theta_eq/d s0 against
     jaxhair.design.equilibrium_sensitivity for N = 16, 32, 64 (tilted P1, theta = 95 deg):

@@ -3,10 +3,9 @@ convergence to the analytic core at second order, agreement with the independent
 end states, failure reporting, loop / vmap / jit agreement and compilation counts.
 
 Compilation, not solving, is the cost of these tests (a few seconds per executable on 2 cores,
-milliseconds per solve). The default run therefore shares executables: the convergence solves
-of all scenes and meshes form one compiled program (module fixture), and the other tests use
+milliseconds per solve). The tests therefore share executables: the convergence solves
+of all scenes and meshes form one compiled program (module fixture), and most other tests use
 the batch shapes of a few cached ``minimise`` executables (P1 and P2 on ``SMALL``, batch 2).
-The heavier cross-checks are marked slow (``pytest -m slow``).
 """
 
 from __future__ import annotations
@@ -57,7 +56,7 @@ CONVERGENCE_CASES = {
         [(80.0, 2.0, 2.0, 0.0, 0.25), (70.0, 3.0, 2.0, 0.0, 0.25)],
     ),
 }
-DEFAULT_CASES = ("P1", "P1-tilt", "P2", "P1-3D")  # the issue's four; P2-3D runs with slow
+CASES = ("P1", "P1-tilt", "P2", "P1-3D", "P2-3D")  # the issue's four and the 3D doublet
 
 # starting contact heights near the stable equilibria (any start in their basin would do);
 # also the starts of the Newton solve for the exact equilibria
@@ -147,8 +146,9 @@ def _convergence_run(names):
 
 @pytest.fixture(scope="module")
 def convergence():
-    """The default-run convergence solves and exact values (computed once per module)."""
-    return _convergence_run(DEFAULT_CASES)
+    """The convergence solves and exact values of every scene (one compiled program for the
+    solves, one for the exact values; computed once per module)."""
+    return _convergence_run(CASES)
 
 
 def _check_convergence(name, results, exact):
@@ -180,16 +180,11 @@ def _check_convergence(name, results, exact):
         assert np.max(np.abs(e[-1])) < 1e-4, (name, f, e[-1])
 
 
-@pytest.mark.parametrize("name", DEFAULT_CASES)
+@pytest.mark.parametrize("name", CASES)
 def test_second_order_convergence_to_analytic_core(name, convergence):
-    """P1, P1 with tilt (P1+ and P1-), P2 and the 3D mapping (see :func:`_check_convergence`)."""
+    """P1, P1 with tilt (P1+ and P1-), P2 and the 3D mapping for the singlet and the doublet
+    (see :func:`_check_convergence`)."""
     _check_convergence(name, *convergence[name])
-
-
-@pytest.mark.slow
-def test_second_order_convergence_3d_doublet():
-    """The 3D doublet (the 3D mapping is covered by the singlet in the default run)."""
-    _check_convergence("P2-3D", *_convergence_run(("P2-3D",))["P2-3D"])
 
 
 def test_loop_vmap_jit_and_queue_agree():
@@ -376,10 +371,9 @@ def test_extrapolation_gains_accuracy_and_estimates_error(convergence):
     assert all(float(lv.wall_time) > 0.0 for lv in two.levels)
 
 
-# ---------------------------------------------------------------- slow cross-checks
+# ---------------------------------------------------------------- cross-checks
 
 
-@pytest.mark.slow
 def test_three_level_extrapolation(convergence):
     """Three levels (N = 8, 16, 32) are more accurate than two, and their error estimate
     still bounds the true error."""
@@ -396,23 +390,22 @@ def test_three_level_extrapolation(convergence):
     assert three.n_segments == (8, 16, 32)
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("state", ["P1", "P2"])
-def test_hessian_check_all_option(state):
+def test_hessian_check_all_option():
     """``hessian_check="all"`` (Cholesky inside the solver) gives the verdicts of the default
-    "ends" test: end states certified, the unstable F at theta < 90 deg rejected."""
-    scene = Scene(state)
-    pts, expect = END_CASES[state]
+    "ends" test: end states certified, the unstable F at theta < 90 deg rejected. P1 only
+    (one more executable): its end cases reach both ends and the rejected F; the option's code
+    path does not depend on the scene, and the two tests' agreement on the P2 end states is
+    checked by test_end_states_are_detected[P2] (Cholesky of the full Hessian there)."""
+    scene = Scene("P1")
+    pts, expect = END_CASES["P1"]
     a = np.array(pts)
     opts = mm.SolverOptions(hessian_check="all")
     r = mm.minimise(scene, _batch2(a[:, 0], a[:, 1]), SMALL, s0=a[:, 2], options=opts)
     assert list(np.asarray(r.state)) == expect and np.all(np.asarray(r.stable))
-    if state == "P1":
-        r = mm.minimise(scene, _batch2([80.0, 100.0], 1.0), SMALL, s0=1.0, options=opts)
-        assert list(np.asarray(r.failure)) == [mm.NOT_MINIMUM, mm.OK]
+    r = mm.minimise(scene, _batch2([80.0, 100.0], 1.0), SMALL, s0=1.0, options=opts)
+    assert list(np.asarray(r.failure)) == [mm.NOT_MINIMUM, mm.OK]
 
 
-@pytest.mark.slow
 def test_matches_reference_free_s0_minimisation():
     """Against the independent numpy/scipy reference on the same discretisation (n/2 segments
     each side of s0, trapezoid rule), minimising over s0 too: energies agree to 1e-11 and s0 to
@@ -430,7 +423,6 @@ def test_matches_reference_free_s0_minimisation():
         assert abs(float(ours.psi_tip) - rsol["psi_tip"]) < 1e-7
 
 
-@pytest.mark.slow
 def test_lower_segments_are_exact():
     """The lower segments only enter the bending term, so the minimum does not depend on how
     many there are: n_lower = 1 and n_lower = 4 give the same energy, s0 and tip angle."""
@@ -445,17 +437,21 @@ def test_lower_segments_are_exact():
     np.testing.assert_allclose(np.diff(lower, 2, axis=1), 0.0, atol=1e-9)
 
 
-@pytest.mark.slow
 def test_warm_start_from_analytic_profile():
     """A start from the exact fixed-s0 profile (analytic.psi_profile at the s0 of the minimum)
     converges to the same minimum as the straight start, with fewer evaluations."""
     scene = Scene("P1")
-    p = make_params(95 * DEG, 1.5, 2.0)
-    m = dd.mesh(32)
-    cold = mm.minimise(scene, p, m)
-    s0 = float(cold.s0)
-    y0 = dd.initial_guess(scene, p, m, s0, lambda s: an.psi_profile(scene, p, s0, s))
-    warm = mm.minimise(scene, p, m, y0)
-    assert bool(warm.converged) and bool(cold.converged)
-    assert abs(float(warm.energy) - float(cold.energy)) < 1e-12
-    assert int(warm.evaluations) < int(cold.evaluations)
+    # two points on SMALL: the batch-2 executable that the other tests compiled serves both solves
+    pb = _batch2([95.0, 80.0], [1.5, 1.2])
+    cold = mm.minimise(scene, pb, SMALL)
+    y0 = []
+    for i in range(2):
+        p = jax.tree.map(lambda a, i=i: a[i], pb)
+        s0 = float(cold.s0[i])
+        profile = partial(an.psi_profile, scene, p, s0)
+        y0.append(dd.initial_guess(scene, p, SMALL, s0, profile))
+    warm = mm.minimise(scene, pb, SMALL, jnp.stack(y0))
+    assert np.all(np.asarray(warm.converged)) and np.all(np.asarray(cold.converged))
+    assert np.all(np.asarray(cold.state) == mm.STATE_P1)
+    np.testing.assert_allclose(warm.energy, cold.energy, rtol=0, atol=1e-12)
+    assert np.all(np.asarray(warm.evaluations) < np.asarray(cold.evaluations))

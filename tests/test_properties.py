@@ -86,7 +86,6 @@ def test_discrete_mirror_maps_p1_plus_to_p1_minus(cols, seed):
         assert abs(e[i] - ref) < 1e-13, (i, e[i], ref)
 
 
-@pytest.mark.slow
 def test_analytic_mirror_maps_p1_plus_to_p1_minus():
     """The exact P1- (analytic core at -Omega), mirrored (psi -> -psi, root tilt +Omega), has the
     reduced energy F(s0) of the analytic core when evaluated with the interface pulled toward

@@ -236,7 +236,7 @@ def _compare(scene, p, v):
 
 
 @pytest.mark.parametrize(
-    "three_d", [False, pytest.param(True, marks=pytest.mark.slow)], ids=["2d_tilt", "3d"]
+    "three_d", [False, True], ids=["2d_tilt", "3d"]
 )
 def test_verdict_map_matches_analytic(three_d):
     """Small (theta, w) grids over [40, 140] deg x [0.1, 3] at D/L = 2. 2D: one tilted scene
