@@ -19,8 +19,8 @@ import jaxhair as jh
 from jaxhair import boundaries as bd
 from jaxhair import design as ds
 
-# The default selection (6 tests) takes about 85 s on 2 cores, nearly all of it compilation;
-# 3D, other boundaries, plain jax.grad through boundaries and the robust design are marked slow.
+# Nearly all of the cost is compilation: the design runs, 3D and the other boundaries each add
+# programs (the heaviest module of the suite, benchmarks/TESTSUITE.md).
 
 DEG = math.pi / 180.0
 SC = jh.Scene("P1", tilted=True)
@@ -251,7 +251,7 @@ def test_short_robust_run_improves_and_verifies():
     assert rs.L == pytest.approx(rs.w * 1e-3) and rs.spacing == pytest.approx(rs.D * rs.w * 1e-3)
 
 
-# ----------------------------------------------------------------- slow: 3D, other boundaries
+# ----------------------------------------------------------------- 3D, other boundaries
 
 
 @pytest.mark.parametrize(

@@ -167,7 +167,7 @@ def _analytic_sensitivity(p0, s_guess):
 def test_discrete_derivatives_approach_analytic(tilted):
     """At N = 32 the discrete ds0/d(theta, w, D, omega) and d theta_eq/d s0 (Schur complement)
     agree with the analytic IFT derivatives to 1e-3 relative: the discretisation error is
-    O(h^2) = O(1/N^2) with a relative constant measured at 0.05-0.32 for these quantities (slow
+    O(h^2) = O(1/N^2) with a relative constant measured at 0.05-0.32 for these quantities (the
     test ``test_convergence_order_to_analytic`` checks the order and the constant < 0.4), so
     the error at N = 32 is below 0.4/32^2 = 4e-4."""
     res, J = tilted
@@ -298,7 +298,7 @@ def test_end_state_derivatives_are_those_of_the_end():
             assert float(rel_abs_error(J[2, 0], math.sin(rows[k][0]))) < 1e-12
 
 
-# ----------------------------------------------------------------- slow: more scenes, order
+# ----------------------------------------------------------------- more scenes, order
 
 
 @pytest.mark.parametrize(

@@ -240,7 +240,7 @@ def _compare(scene, p, v):
 )
 def test_verdict_map_matches_analytic(three_d):
     """Small (theta, w) grids over [40, 140] deg x [0.1, 3] at D/L = 2. 2D: one tilted scene
-    whose rows carry Omega = 0, +5 and -5 deg (P1, P1+, P1-); 3D (slow): vertical, a/Dy =
+    whose rows carry Omega = 0, +5 and -5 deg (P1, P1+, P1-); 3D: vertical, a/Dy =
     0.25. Wherever the analytic verdict is the same across the box +-0.5 deg x +-0.02 in w
     (3 x 3 points), the discrete ``partial_metastable`` and ``suspended_metastable`` equal the
     analytic ones; where both have a partial state, s0 agrees to 2e-3 (N = 32 O(h^2) plus the
