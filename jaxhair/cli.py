@@ -299,6 +299,83 @@ def cmd_reproduce(args):
         print(f"wrote {len(written)} files to {args.out} in {time.perf_counter() - t0:.0f} s")
 
 
+def cmd_dynamics(args):
+    """Overdamped flow from F on a chain of hairs (jaxhair.dynamics); JSON or a text summary."""
+    import dataclasses as dc
+
+    import numpy as np
+
+    from jaxhair import dynamics as dy
+    from jaxhair.params import HairParams
+
+    p = HairParams(args.theta * DEG, args.w, args.D, args.omega * DEG)
+    seeds = list(range(args.seed, args.seed + args.seeds))
+    opts = dy.DynamicsOptions()
+    t0 = time.perf_counter()
+    flow, frames = dy.simulate(
+        p,
+        n_hairs=args.hairs,
+        seeds=seeds,
+        n_segments=args.n,
+        noise=args.noise,
+        base_seed=args.seed,
+        times=dy.time_ladder(t_max=args.t_max),
+        opts=opts,
+        frames=True,
+        progress=not args.quiet,
+    )
+    out = dy.summary(flow, p, seeds, opts)
+    out["parameters"] = {
+        "theta_deg": args.theta,
+        "w": args.w,
+        "D": args.D,
+        "omega_deg": args.omega,
+        "hairs": args.hairs,
+        "segments": args.n,
+        "noise": args.noise,
+        "seed": args.seed,
+        "contact_mobility": 1.0,
+        "time_unit": "tau (jaxhair.dynamics docstring)",
+        "options": dc.asdict(opts),
+        "wall_s": time.perf_counter() - t0,
+    }
+    if args.out:
+        from jaxhair import dynamics_plot, figures
+
+        fig = dynamics_plot.plot_final_chains(
+            flow,
+            p,
+            out,
+            title=f"theta = {args.theta} deg, w = {args.w}, D = {args.D}, "
+            f"Omega = {args.omega} deg, {args.hairs} hairs",
+        )
+        data = {
+            "q": np.asarray(flow.state.q),
+            "a": np.asarray(flow.state.a),
+            "b": np.asarray(flow.state.b),
+            "flooded": np.asarray(flow.flooded),
+        }
+        figures.write_figure(fig, args.out, "dynamics_final", data, out["parameters"])
+        dynamics_plot.write_film(frames, p, Path(args.out) / "film", name="film")
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    for r in out["runs"]:
+        print(
+            f"seed {r['seed']:4d}: P1 {r['fraction_P1']:.2f}  U {r['fraction_U']:.2f}  "
+            f"C {r['fraction_C']:.2f}  domains {r['domains']:3d}  uniform_P1 "
+            f"{r['uniform_P1']!s:5}  E/M {r['energy_per_hair']:+.5f}  t {r['time']:.0f}  "
+            f"converged {r['converged']}"
+        )
+    s = out["summary"]
+    print(
+        f"uniform P1 in {s['fraction_uniform_P1']:.2f} of runs; mean fraction P1 "
+        f"{s['mean_fraction_P1']:.2f}, U {s['mean_fraction_U']:.2f}; "
+        f"{out['parameters']['wall_s']:.0f} s"
+    )
+    return 0
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors (status 2), as the command's contract promises."""
 
@@ -362,6 +439,22 @@ def _parser():
     p.add_argument("--n", type=int, default=64, help="segments per hair of the discrete check")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_point)
+
+    p = sub.add_parser("dynamics", help="overdamped flow from F on a chain of hairs (Fig. 5)")
+    p.add_argument("--theta", type=float, required=True, help="Young angle [deg]")
+    p.add_argument("--w", type=float, required=True, help="w = sqrt(gamma/K) L")
+    p.add_argument("--D", type=float, default=2.0, help="hair spacing D/L (default 2)")
+    p.add_argument("--omega", type=float, default=0.0, help="root tilt [deg]")
+    p.add_argument("--hairs", type=int, default=32, help="hairs in the periodic chain")
+    p.add_argument("--seeds", type=int, default=16, help="runs (seeds seed .. seed+seeds-1)")
+    p.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
+    p.add_argument("--noise", type=float, default=1e-3, help="rms initial tip-angle noise [rad]")
+    p.add_argument("--n", type=int, default=12, help="segments per hair (default 12)")
+    p.add_argument("--t-max", dest="t_max", type=float, default=2.0e4, help="time limit [tau]")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--out", default=None, help="directory for the figure and the film")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_dynamics)
     return ap
 
 
@@ -374,6 +467,14 @@ def main(argv=None):
         _check_common(args)
         if getattr(args, "n", None) is not None:
             _require("--n", args.n, 2, 4096, "[2, 4096] segments", lo_open=False, hi_open=False)
+        if getattr(args, "hairs", None) is not None:
+            _require("--hairs", args.hairs, 2, 4096, "[2, 4096]", lo_open=False, hi_open=False)
+            _require("--seeds", args.seeds, 1, 10**5, "[1, 100000]", lo_open=False, hi_open=False)
+            _require("--seed", args.seed, 0, 2**31 - 1, "[0, 2^31 - 1]", lo_open=False)
+            _require("--noise", args.noise, 0.0, 0.5, "[0, 0.5] rad", lo_open=False, hi_open=False)
+            _require("--t-max", args.t_max, 1.0, 1e8, "[1, 1e8] tau", lo_open=False, hi_open=False)
+            if args.n > 256:
+                raise _InputError(f"--n = {args.n!r} is outside the allowed range [2, 256]")
         if getattr(args, "w_max", None) is not None:
             _require("--w-max", args.w_max, 0.0, math.inf, "(0, inf)")
         if getattr(args, "chunk", None) is not None:

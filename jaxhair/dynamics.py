@@ -69,6 +69,8 @@ __all__ = [
     "initial_state",
     "minimum_check",
     "relax",
+    "simulate",
+    "start",
     "summary",
     "time_ladder",
     "velocity",
@@ -96,14 +98,17 @@ class DynamicsOptions:
     Attributes:
         rtol, atol: PID step-size controller tolerances of the Tsit5 solve.
         gtol: steady state when the RMS velocity per hair |dX/dt| / sqrt(M) < gtol [1/tau].
+            Keep it well above rtol: once the steps of the explicit solver sit at their
+            stability limit (about 1.6 tau here) the accepted local error, ~ rtol |X|, leaves a
+            velocity floor of that order (measured: rtol 1e-6 left 1-2e-7 after 1e4 tau).
         max_steps: diffrax steps per epoch (between floods).
         max_epochs: epochs per :func:`advance` call (each flood starts one).
         tip_tol: a contact with c >= 1 - tip_tol counts as at the tip (labels, Hessian).
     """
 
-    rtol: float = 1e-6
+    rtol: float = 1e-7
     atol: float = 1e-9
-    gtol: float = 1e-7
+    gtol: float = 1e-6
     max_steps: int = 20000
     max_epochs: int = 256
     tip_tol: float = 1e-6
@@ -404,3 +409,38 @@ def summary(flow: Flow, params: HairParams, seeds, opts: DynamicsOptions = Dynam
         "fraction_converged": float(np.mean([r["converged"] for r in runs])),
     }
     return {"runs": runs, "summary": summ}
+
+
+# ---------------------------------------------------------------- one-call driver
+
+
+def simulate(
+    params: HairParams,
+    *,
+    n_hairs: int,
+    seeds,
+    n_segments: int = 12,
+    noise: float = 1e-3,
+    base_seed: int = 0,
+    contact_mobility=1.0,
+    times=None,
+    opts: DynamicsOptions = DynamicsOptions(),
+    frames: bool = False,
+    progress: bool = False,
+):
+    """Flows from F with noise for every seed in ``seeds`` (one batch), at scalar (or
+    batch-shaped) ``params``: the initial perturbation of seed s uses the key
+    fold_in(PRNGKey(base_seed), s). Returns what :func:`relax` returns."""
+    seeds = [int(s) for s in seeds]
+    root = jax.random.PRNGKey(int(base_seed))
+    keys = jnp.stack([jax.random.fold_in(root, s) for s in seeds])
+    states = jax.vmap(lambda k: initial_state(k, n_hairs, n_segments, noise))(keys)
+    return relax(
+        start(states),
+        params,
+        contact_mobility,
+        times=times,
+        opts=opts,
+        frames=frames,
+        progress=progress,
+    )

@@ -233,10 +233,10 @@ def test_fixed_points_are_bounded_lbfgs_minima(fig5_flow):
 
 
 def test_results_do_not_depend_on_the_tolerance(fig5_flow):
-    """rtol 1e-6 -> 1e-8 (atol 1e-9 -> 1e-11): same labels, same floods, final variables within
-    1e-4 (measured 2.4e-5, set by where the steady-state event stops, gtol = 1e-7)."""
+    """rtol 1e-7 -> 1e-9 (atol 1e-9 -> 1e-11): same labels, same floods, final variables within
+    1e-4 (set by where the steady-state event stops, gtol = 1e-6: |dX| ~ gtol / lambda_min)."""
     start, final, _ = fig5_flow
-    tight = dy.relax(start, FIG5, times=TIMES, opts=dy.DynamicsOptions(rtol=1e-8, atol=1e-11))
+    tight = dy.relax(start, FIG5, times=TIMES, opts=dy.DynamicsOptions(rtol=1e-9, atol=1e-11))
     a, b = dy.summary(final, FIG5, [0, 1]), dy.summary(tight, FIG5, [0, 1])
     for ra, rb in zip(a["runs"], b["runs"], strict=True):
         assert ra["gap_states"] == rb["gap_states"]
@@ -271,3 +271,70 @@ def test_uniform_p1_stays():
     for i in range(2):
         assert set(out["runs"][i]["hair_states"]) == {"P1+"} and out["runs"][i]["converged"]
         assert np.max(np.abs(np.asarray(final.state.b[i]) - s0s[i])) < 5e-3
+
+
+# ---------------------------------------------------------------- the command
+
+
+def test_cli_dynamics_json(capsys, tmp_path):
+    import json
+
+    from jaxhair.cli import main
+
+    argv = [
+        "dynamics",
+        "--theta",
+        "90",
+        "--w",
+        "0.98",
+        "--omega",
+        "5",
+        "--hairs",
+        str(M),
+        "--seeds",
+        "2",
+        "--n",
+        str(N),
+        "--json",
+        "--quiet",
+        "--out",
+        str(tmp_path),
+    ]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    keys = {
+        "seed",
+        "hair_states",
+        "gap_states",
+        "fraction_P1",
+        "fraction_U",
+        "uniform_P1",
+        "energy",
+        "converged",
+        "time",
+    }
+    assert len(out["runs"]) == 2 and all(keys <= set(r) for r in out["runs"])
+    assert out["summary"]["fraction_uniform_P1"] == 1.0
+    assert {"fraction_uniform_P1", "mean_fraction_P1", "mean_fraction_U"} <= set(out["summary"])
+    assert (tmp_path / "dynamics_final.png").exists() and (tmp_path / "film").is_dir()
+
+
+@pytest.mark.parametrize(
+    "flag, value, name",
+    [
+        ("--hairs", "1", "--hairs"),
+        ("--seeds", "0", "--seeds"),
+        ("--noise", "0.9", "--noise"),
+        ("--theta", "190", "--theta"),
+        ("--n", "1000", "--n"),
+    ],
+)
+def test_cli_dynamics_bad_input(capsys, flag, value, name):
+    from jaxhair.cli import main
+
+    base = {"--theta": "90", "--w": "0.98"}
+    base[flag] = value
+    argv = ["dynamics"] + [x for kv in base.items() for x in kv]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and name in err[0] and "allowed range" in err[0]
