@@ -15,7 +15,7 @@ import numpy as np  # noqa: E402
 from jaxhair import chain_energy as ce  # noqa: E402
 from jaxhair import dynamics as dy  # noqa: E402
 
-__all__ = ["chain_points", "draw_chain", "plot_final_chains", "write_film"]
+__all__ = ["chain_points", "draw_chain", "fig5", "plot_final_chains", "write_film"]
 
 _HAIR_COLOURS = {
     "F": "tab:gray",
@@ -73,7 +73,7 @@ def plot_final_chains(flow: dy.Flow, params, result: dict, *, max_rows: int = 8,
     m = flow.flooded.shape[1]
     D = float(np.asarray(params.D).reshape(-1)[0])
     omega = float(np.asarray(params.omega).reshape(-1)[0])
-    fig, ax = plt.subplots(figsize=(min(16, 1.0 + 0.32 * m * D), 0.3 + 1.5 * len(runs)))
+    fig, ax = plt.subplots(figsize=(min(16, 1.0 + 0.32 * m * D), 0.4 + 1.8 * len(runs)))
     for i, r in enumerate(runs):
         st = jax.tree_util.tree_map(lambda v, i=i: v[i], flow.state)
         tag = (
@@ -81,7 +81,7 @@ def plot_final_chains(flow: dy.Flow, params, result: dict, *, max_rows: int = 8,
             f"{r['domains']} domains, E/M = {r['energy_per_hair']:+.4f}"
         )
         draw_chain(
-            ax, st, flow.flooded[i], omega, D, z0=-1.6 * i, labels=r["hair_states"], title=tag
+            ax, st, flow.flooded[i], omega, D, z0=-1.9 * i, labels=r["hair_states"], title=tag
         )
     ax.set_aspect("equal")
     ax.axis("off")
@@ -123,3 +123,63 @@ def write_film(frames, params, out_dir, *, member: int = 0, name: str = "film") 
     pics[0].save(gif, save_all=True, append_images=pics[1:], duration=400, loop=0)
     paths.append(gif)
     return paths
+
+
+def fig5(
+    out_dir,
+    name: str,
+    omega_deg: float,
+    *,
+    n_hairs: int = 32,
+    n_seeds: int = 8,
+    n_segments: int = 12,
+    noise: float = 1e-3,
+    progress: bool = False,
+) -> dict:
+    """The paper's Fig. 5 from this model: flows from F at theta = 90 deg, w = 0.98, D/L = 2
+    on hairs tilted by ``omega_deg``, ``n_seeds`` seeds; writes ``name``.png/.npz/.json with
+    :func:`jaxhair.figures.write_figure` and returns the :func:`jaxhair.dynamics.summary`."""
+    import math
+
+    from jaxhair import figures
+    from jaxhair.params import HairParams
+
+    p = HairParams(theta=math.pi / 2, w=0.98, D=2.0, omega=math.radians(omega_deg))
+    seeds = list(range(n_seeds))
+    flow = dy.simulate(
+        p, n_hairs=n_hairs, seeds=seeds, n_segments=n_segments, noise=noise, progress=progress
+    )
+    out = dy.summary(flow, p, seeds)
+    s = out["summary"]
+    fig = plot_final_chains(
+        flow,
+        p,
+        out,
+        max_rows=n_seeds,
+        title=(
+            f"From F at theta = 90 deg, w = 0.98, D/L = 2, Omega = {omega_deg:g} deg: "
+            f"uniform P1 in {s['fraction_uniform_P1']:.2f} of {n_seeds} runs, mean P1 "
+            f"{s['mean_fraction_P1']:.2f}, U {s['mean_fraction_U']:.2f}"
+        ),
+    )
+    data = {
+        "q": np.asarray(flow.state.q),
+        "a": np.asarray(flow.state.a),
+        "b": np.asarray(flow.state.b),
+        "flooded": np.asarray(flow.flooded),
+    }
+    params = {
+        "theta_deg": 90.0,
+        "w": 0.98,
+        "D": 2.0,
+        "omega_deg": omega_deg,
+        "hairs": n_hairs,
+        "segments": n_segments,
+        "noise": noise,
+        "seeds": seeds,
+        "source": "jaxhair.dynamics gradient flow",
+        "summary": s,
+    }
+    figures.write_figure(fig, out_dir, name, data, params)
+    plt.close(fig)
+    return out

@@ -1,4 +1,5 @@
-"""``jaxhair reproduce``: the paper's figures 3, 4, 6 and 8 on the default scene (D/L = 2)."""
+"""``jaxhair reproduce``: the paper's figures 3, 4, 6 and 8 on the default scene (D/L = 2), and
+Fig. 5 from the chain dynamics of :mod:`jaxhair.dynamics`."""
 
 from __future__ import annotations
 
@@ -53,7 +54,7 @@ def _phase_figure(name, title, datasets, insets, out_dir, params, w_max):
 
 
 def reproduce(out_dir, progress=True):
-    """Write fig3a-c, fig4a-b, fig6, fig8a-b (PNG + .npz + .json) into ``out_dir``."""
+    """Write fig3a-c, fig4a-b, fig5a-b, fig6, fig8a-b (PNG + .npz + .json) into ``out_dir``."""
     written = []
     t0 = time.perf_counter()
     for tag, theta in (("a", 90.0), ("b", 110.0), ("c", 70.0)):
@@ -99,6 +100,12 @@ def reproduce(out_dir, progress=True):
         datasets = [(figures.phase_boundaries(D=D, **kw), c, pre) for kw, c, pre in kws]
         params = {"D": D, "scenes": [kw for kw, _, _ in kws], "source": "analytic boundaries"}
         _phase_figure(name, title, datasets, insets, out_dir, params, w_max)
+        written.append(name)
+        _log(progress, f"[{time.perf_counter() - t0:5.0f} s] {name}")
+    from jaxhair.dynamics_plot import fig5
+
+    for name, omega in (("fig5a", 0.0), ("fig5b", 5.0)):  # dynamics from F (jaxhair.dynamics)
+        fig5(out_dir, name, omega)
         written.append(name)
         _log(progress, f"[{time.perf_counter() - t0:5.0f} s] {name}")
     return written
