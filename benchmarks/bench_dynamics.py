@@ -199,17 +199,20 @@ def _map_point(theta, omega, noise, m, n, nseeds, base_seed):
 def bench_map(quick):
     m, n = 16, 8
     nseeds = 64
-    tilts = (0.0, 1.0, 5.0) if quick else (0.0, 0.25, 0.5, 1.0, 2.0, 3.0, 5.0, 10.0)
-    noises = (1e-3, 3e-2) if quick else (1e-4, 1e-3, 1e-2, 3e-2, 1e-1)
+    # the crossover expected where the tilt's Gibbs asymmetry (sin Omega) meets the noise's
+    # tip angles (eps rad): Omega = 0.1, 0.3, 1, 3, 10 deg = 0.0017 .. 0.17 rad
+    tilts = (0.0, 1.0, 5.0) if quick else (0.0, 0.1, 0.3, 1.0, 3.0, 10.0)
+    noises = (1e-3, 3e-2) if quick else (1e-3, 1e-2, 1e-1)
     t0 = time.perf_counter()
     grid = []
     for om in tilts:
         for eps in noises:
+            tp = time.perf_counter()
             s = _map_point(90.0, om, eps, m, n, nseeds, 0)
-            grid.append({"omega_deg": om, "noise": eps, **s})
+            grid.append({"omega_deg": om, "noise": eps, **s, "wall_s": time.perf_counter() - tp})
             print(json.dumps({"map_point": grid[-1]}), flush=True)
-    thetas = (89.0, 90.0, 91.0) if quick else (86.0, 88.0, 89.0, 90.0, 91.0, 92.0, 94.0)
-    slice_tilts = (0.0, 1.0) if quick else (0.0, 0.5, 1.0, 2.0, 5.0)
+    thetas = (89.0, 90.0, 91.0) if quick else (88.0, 90.0, 92.0)
+    slice_tilts = (0.0, 1.0) if quick else (0.0, 1.0)
     theta_slice = []
     for th in thetas:
         for om in slice_tilts:
@@ -288,8 +291,10 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--only", default=",".join(SECTIONS))
+    ap.add_argument("--results", default=None, help="JSON file to update (default beside)")
     args = ap.parse_args()
     path = HERE / ("dynamics_results_quick.json" if args.quick else "dynamics_results.json")
+    path = Path(args.results) if args.results else path
     results = json.loads(path.read_text()) if path.exists() else {}
     results["load"] = os.getloadavg()
     for name in args.only.split(","):
