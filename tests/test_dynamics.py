@@ -338,3 +338,23 @@ def test_cli_dynamics_bad_input(capsys, flag, value, name):
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and name in err[0] and "allowed range" in err[0]
+
+
+def test_hessian_of_nearly_straight_hairs_is_accurate():
+    """F at theta = 100 deg with hairs straight to 1e-7 rad: all contacts pinned, so the
+    free Hessian is the shape block, close to I / w^2 (straight hairs, flat interface). Autodiff
+    of sin(x)/x gave -4.6 here under jit (second derivative off by eps/x^2); the Maclaurin sinc
+    keeps the jitted, vmapped test equal to the eager one (to 1e-9) and positive."""
+    p = HairParams(theta=100.0 * DEG, w=0.98, D=2.0, omega=1.0 * DEG)
+    st = ce.straight_state(M, N)
+    st = st._replace(q=1e-7 * jnp.asarray(np.random.default_rng(5).normal(size=(M, N))))
+    fl = jnp.zeros(M, bool)
+    eager = dy.minimum_check(st, fl, p)
+    batch = jax.tree_util.tree_map(lambda v: v[None], st)
+    pb = HairParams(*[jnp.asarray(v, float)[None] for v in (p.theta, p.w, p.D, p.omega, 0.0)])
+    jitted = dy._batched_check(batch, fl[None], pb, 1e-6)
+    assert float(eager[1]) > 0.5
+    assert abs(float(jitted[1][0]) - float(eager[1])) < 1e-9
+    # and sinc itself against sin(x)/x where the latter is accurate
+    x = jnp.linspace(0.1, math.pi / 2, 7)
+    assert float(jnp.max(jnp.abs(ce.sinc(x) - jnp.sin(x) / x))) < 1e-15
