@@ -103,8 +103,8 @@ def bench_explicit(quick):
             "diffrax_rhs_evals_mean": 6.0 * float(np.mean(np.asarray(fl.steps))),
             "euler": [],
         }
-        for dt in (0.25, 0.5, 1.0):
-            max_steps = int(4e5 / dt) if not quick else int(1e5 / dt)
+        for dt in (0.03, 0.1, 0.25, 0.5, 1.0):
+            max_steps = int(2e4 / dt) if not quick else int(1e4 / dt)
             res = euler(st, p, dt, opts.gtol, max_steps)  # compile + run once
             t0 = time.perf_counter()
             res = euler(st, p, dt, opts.gtol, max_steps)
