@@ -3,6 +3,7 @@ one run (PNG frames and, where Pillow is present, a GIF). Lengths in L."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import jax
@@ -11,9 +12,12 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from PIL import Image  # noqa: E402  (Pillow: a dependency of matplotlib)
 
 from jaxhair import chain_energy as ce  # noqa: E402
 from jaxhair import dynamics as dy  # noqa: E402
+from jaxhair import figures  # noqa: E402
+from jaxhair.params import HairParams  # noqa: E402
 
 __all__ = ["chain_points", "draw_chain", "fig5", "plot_final_chains", "write_film"]
 
@@ -112,10 +116,6 @@ def write_film(frames, params, out_dir, *, member: int = 0, name: str = "film") 
         plt.close(fig)
         paths.append(path)
         images.append(path)
-    try:
-        from PIL import Image
-    except ImportError:  # frames only
-        return paths
     pics = [Image.open(p).convert("RGB") for p in images]
     size = pics[0].size
     pics = [p.resize(size) for p in pics]
@@ -139,11 +139,6 @@ def fig5(
     """The paper's Fig. 5 from this model: flows from F at theta = 90 deg, w = 0.98, D/L = 2
     on hairs tilted by ``omega_deg``, ``n_seeds`` seeds; writes ``name``.png/.npz/.json with
     :func:`jaxhair.figures.write_figure` and returns the :func:`jaxhair.dynamics.summary`."""
-    import math
-
-    from jaxhair import figures
-    from jaxhair.params import HairParams
-
     p = HairParams(theta=math.pi / 2, w=0.98, D=2.0, omega=math.radians(omega_deg))
     seeds = list(range(n_seeds))
     flow = dy.simulate(

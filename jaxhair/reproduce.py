@@ -12,7 +12,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from jaxhair import figures  # noqa: E402
+from jaxhair import dynamics_plot, figures  # noqa: E402
 
 __all__ = [
     "A_OVER_DY",
@@ -109,10 +109,8 @@ def reproduce(out_dir, progress=True):
         _phase_figure(name, title, datasets, insets, out_dir, params, w_max)
         written.append(name)
         _log(progress, f"[{time.perf_counter() - t0:5.0f} s] {name}")
-    from jaxhair.dynamics_plot import fig5
-
     for name, omega in (("fig5a", 0.0), ("fig5b", 5.0)):  # dynamics from F (jaxhair.dynamics)
-        fig5(out_dir, name, omega)
+        dynamics_plot.fig5(out_dir, name, omega)
         written.append(name)
         _log(progress, f"[{time.perf_counter() - t0:5.0f} s] {name}")
     return written

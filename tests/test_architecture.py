@@ -34,24 +34,28 @@ LAYERS = {
     "boundaries": 4,
     "verdicts": 4,
     "discrete": 4,
-    # 5: models built on both
+    # 5: models built on both; the chain energy of the dynamics (per-gap contacts, flooding)
     "chain": 5,
+    "chain_energy": 5,
     # 6: the minimiser
     "minimise": 6,
     # 7: stability, implicit derivatives, extrapolation
     "stability": 7,
     "implicit": 7,
     "extrapolate": 7,
+    # the overdamped flow of the chain energy (diffrax)
+    "dynamics": 7,
     # 8: drivers: sweeps and designs
     "sweep": 8,
     "design": 8,
-    # 9-11: figures, the paper's reproduction, the command line
+    # 9-12: figures, the dynamics' figures and films, the paper's reproduction, the command line
     "figures": 9,
-    "reproduce": 10,
-    "cli": 11,
-    "__main__": 12,
+    "dynamics_plot": 10,
+    "reproduce": 11,
+    "cli": 12,
+    "__main__": 13,
 }
-DRIVERS = {"sweep", "design", "figures", "reproduce", "cli", "__main__"}
+DRIVERS = {"sweep", "design", "figures", "dynamics_plot", "reproduce", "cli", "__main__"}
 
 
 def _modules():
