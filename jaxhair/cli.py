@@ -41,6 +41,12 @@ def _check_common(args):
         _require("--a-over-dy", args.a_over_dy, 0.0, 0.5, "(0, 0.5]", hi_open=False)
     if getattr(args, "state", None) == "P2" and getattr(args, "omega", 0.0):
         raise _InputError("--omega must be 0 for --state P2 (the doublet needs vertical roots)")
+    pressure = getattr(args, "pressure", None)
+    if pressure is not None:
+        lim = 2.0 / args.D
+        _require("--pressure", pressure, -lim, lim, f"({-lim:.6g}, {lim:.6g}) (|P| D / 2 < 1)")
+        if pressure != 0.0 and getattr(args, "state", None) == "P2":
+            raise _InputError("--pressure must be 0 for --state P2 (pressure: P1 and F only)")
 
 
 def _setup_jax():
@@ -50,6 +56,30 @@ def _setup_jax():
 
     jax.config.update("jax_enable_x64", True)
     runtime.configure()  # persistent compile cache, synchronous CPU dispatch
+
+
+def _pressure_lines(args, out):
+    """Laplace-pressure additions to a boundaries answer (jaxhair.laplace): ``buckling_w``
+    (Omega = 0, else None), the ``"F->P (tip depinning)"`` curve [[theta_deg, w], ...] and the
+    critical point's theta moved to 90 + beta + Omega (its w is the zero-pressure one)."""
+    import numpy as np
+
+    from jaxhair import laplace
+
+    P, D, om = args.pressure, args.D, args.omega * DEG
+    ws = np.linspace(args.w_max / 200, args.w_max, 200)
+    th = np.asarray(laplace.depinning_theta(w=ws, P=P, D=D, omega=om)) / DEG
+    ok = np.isfinite(th)
+    out["pressure"] = P
+    out["buckling_w"] = _num(laplace.buckling_w(P, D)) if args.omega == 0.0 else None
+    out["curves"]["F->P (tip depinning)"] = np.stack([th[ok], ws[ok]], 1).tolist()
+    theta_c = float(laplace.critical_theta(P, D, om)) / DEG
+    if out.get("critical_point"):
+        out["critical_point"] = {**out["critical_point"], "theta_deg": theta_c}
+    out["note"] = (
+        "curves other than 'F->P (tip depinning)' are the zero-pressure analytic ones; the "
+        "critical point's w is the zero-pressure value"
+    )
 
 
 def cmd_boundaries(args):
@@ -64,12 +94,14 @@ def cmd_boundaries(args):
     }
     if args.state == "P1":
         out["cusp"] = data["cusp"]
+    if args.pressure != 0.0:
+        _pressure_lines(args, out)
     print(json.dumps(out) if args.json else _pretty(out))
 
 
 def _pretty(out):
     lines = []
-    for key in ("critical_point", "cusp"):
+    for key in ("critical_point", "cusp", "buckling_w"):
         if key in out:
             lines.append(f"{key}: {out[key]}")
     for name, pts in out["curves"].items():
@@ -99,7 +131,9 @@ def _discrete_point(scene, p, eq, n_segments):
 
     from jaxhair import discrete, minimise, stability
 
-    mesh = discrete.mesh(n_segments)
+    # under pressure the dry lower part carries the load (psi not linear there): split evenly
+    n_lower = n_segments // 2 if scene.pressure else 1
+    mesh = discrete.mesh(n_segments, n_lower=n_lower)
     stable = np.asarray(eq.valid & eq.stable)
     s0_start = 0.5
     if stable.any():
@@ -112,8 +146,10 @@ def _discrete_point(scene, p, eq, n_segments):
     options = dataclasses.replace(minimise.default_options(), hessian_check="none")
     res = minimise.minimise(scene, p, mesh, y0, options=options)
     cl = stability.classify(scene, p, res, mesh)
+    ob = discrete.observables(y=res.y, scene=scene, params=p, mesh=mesh)
     return {
         "state": stability.state_name(cl.state),
+        "psi_tip_deg": _num(ob.psi_tip / DEG),
         "s0": _num(cl.s0),
         "energy": _num(cl.energy),
         "min_eigenvalue": _num(cl.min_eigenvalue),
@@ -126,6 +162,43 @@ def _discrete_point(scene, p, eq, n_segments):
     }
 
 
+def _f_point(args, p, n_segments):
+    """The F state itself (jaxhair.suspended): tips pinned, hairs bent by the tip load under
+    pressure; discrete block plus the exact values of jaxhair.laplace."""
+    import dataclasses
+
+    from jaxhair import laplace, stability, suspended
+    from jaxhair.params import Scene
+
+    scene = Scene("P1", tilted=True, three_d=args.three_d, pressure=args.pressure != 0.0)
+    if not scene.pressure:
+        p = dataclasses.replace(p, pressure=None)
+    f = suspended.f_state(scene, p, suspended.f_mesh(n_segments))
+    P, D, om = args.pressure, args.D, args.omega * DEG
+    return {
+        "discrete": {
+            "state": "F",
+            "outcome": "converged" if bool(f.converged) else "not converged",
+            "psi_tip_deg": _num(f.psi_tip / DEG),
+            "energy": _num(f.energy),
+            "min_eigenvalue": _num(f.min_eigenvalue),
+            "kkt_multiplier": _num(f.kkt_multiplier),
+            "metastable": bool(f.metastable),
+            "pinned": bool(f.pinned),
+            "reason": stability.reason_text(f.reason),
+            "n_segments": n_segments,
+        },
+        "exact": {
+            "psi_tip_deg": _num(laplace.psi_tip(w=args.w, P=P, D=D, omega=om) / DEG),
+            "beta_deg": _num(laplace.beta(P, D) / DEG),
+            "buckling_w": _num(laplace.buckling_w(P, D)) if args.omega == 0.0 else None,
+            "depinning_theta_deg": _num(
+                laplace.depinning_theta(w=args.w, P=P, D=D, omega=om) / DEG
+            ),
+        },
+    }
+
+
 def cmd_point(args):
     import jax.numpy as jnp
     import numpy as np
@@ -133,14 +206,20 @@ def cmd_point(args):
     from jaxhair import analytic
     from jaxhair.params import HairParams, Scene
 
-    scene = Scene(args.state, tilted=args.omega != 0.0, three_d=args.three_d)
+    pressure = args.pressure != 0.0
     p = HairParams(
         theta=jnp.asarray(args.theta * DEG),
         w=jnp.asarray(args.w),
         D=jnp.asarray(args.D),
         omega=jnp.asarray(args.omega * DEG),
         a_over_dy=jnp.asarray(args.a_over_dy if args.three_d else 0.0),
+        pressure=jnp.asarray(args.pressure) if pressure else None,
     )
+    if args.state == "F":
+        out = _f_point(args, p, args.n)
+        print(json.dumps(out) if args.json else json.dumps(out, indent=2))
+        return
+    scene = Scene(args.state, tilted=args.omega != 0.0, three_d=args.three_d)
     eq = analytic.equilibria(scene, p)
     rows = []
     for i in np.flatnonzero(np.asarray(eq.valid)):
@@ -154,11 +233,22 @@ def cmd_point(args):
                 "pinned": bool(eq.pinned[i]),
             }
         )
-    out = {
-        "analytic": rows,
-        "suspended_metastable": bool(eq.suspended_metastable),
-        "discrete": _discrete_point(scene, p, eq, args.n),
-    }
+    if pressure:  # the analytic core has no pressure: its rows only warm-start the minimiser
+        import dataclasses
+
+        scene_p = dataclasses.replace(scene, tilted=True, pressure=True)
+        out = {
+            "analytic_zero_pressure": rows,
+            "pressure": args.pressure,
+            "discrete": _discrete_point(scene_p, p, eq, args.n),
+            "F": _f_point(args, p, args.n),
+        }
+    else:
+        out = {
+            "analytic": rows,
+            "suspended_metastable": bool(eq.suspended_metastable),
+            "discrete": _discrete_point(scene, p, eq, args.n),
+        }
     print(json.dumps(out) if args.json else json.dumps(out, indent=2))
 
 
@@ -214,6 +304,12 @@ def cmd_phase(args):
     curves = phase_boundaries(
         args.state, args.D, args.omega, a if args.three_d else None, args.w_max
     )
+    if args.pressure != 0.0:  # the F lines under pressure over the zero-pressure map
+        extra = {"curves": {}}
+        _pressure_lines(args, extra)
+        curves["curves"]["F->P (tip depinning)"] = np.asarray(
+            extra["curves"].pop("F->P (tip depinning)")
+        )
     fig, ax = plt.subplots(figsize=(6.4, 4.8))
     code = verdict["partial_metastable"] * 1 + verdict["suspended_metastable"] * 2
     ax.contourf(
@@ -226,8 +322,11 @@ def cmd_phase(args):
     )
     plot_phase_boundaries(ax, curves)
     title = f"{args.state} metastability (blue: {args.state}, red: F, purple: both)"
+    if args.pressure != 0.0:
+        title += f"\nmap at P = 0; F->P line at P = {args.pressure:g}"
     data = {"theta_deg": theta_deg, "w": w, **verdict, "curves": curves["curves"]}
-    params = {k: getattr(args, k) for k in ("state", "D", "omega", "three_d", "a_over_dy")}
+    keys = ("state", "D", "omega", "three_d", "a_over_dy", "pressure")
+    params = {k: getattr(args, k) for k in keys}
     params.update(grid=[n_theta, n_w], theta_min=args.theta_min, theta_max=args.theta_max)
     params.update(w_max=args.w_max, source="analytic verdict grid + analytic boundaries")
     if args.discrete:
@@ -265,9 +364,19 @@ def cmd_shape(args):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from jaxhair.figures import draw_profile_inset, hair_profile_points, write_figure
+    from jaxhair.figures import (
+        draw_profile_inset,
+        hair_profile_points,
+        pressure_profile_points,
+        write_figure,
+    )
 
-    prof = hair_profile_points(args.state, args.theta * DEG, args.w, args.D, args.omega * DEG)
+    if args.pressure != 0.0 or args.state == "F":
+        prof = pressure_profile_points(
+            args.state, args.theta * DEG, args.w, args.D, args.omega * DEG, args.pressure
+        )
+    else:
+        prof = hair_profile_points(args.state, args.theta * DEG, args.w, args.D, args.omega * DEG)
     if prof is None:
         print(
             f"jaxhair: no stable, pinned {args.state} equilibrium at theta = {args.theta} deg, "
@@ -284,9 +393,11 @@ def cmd_shape(args):
         "hairs_x": [h[0] for h in prof["hairs"]],
         "hairs_z": [h[1] for h in prof["hairs"]],
     }
-    write_figure(
-        fig, stem.parent, stem.name, data, {"theta_deg": args.theta, "w": args.w, "D": args.D}
-    )
+    meta = {"theta_deg": args.theta, "w": args.w, "D": args.D}
+    if "state" in prof:  # under pressure: the discrete state reached
+        meta.update(pressure=args.pressure, state=prof["state"], metastable=prof["metastable"])
+        meta.update(psi_tip_deg=prof["psi_tip"] / DEG)
+    write_figure(fig, stem.parent, stem.name, data, meta)
     return 0
 
 
@@ -310,12 +421,19 @@ def _parser():
     ap = _Parser(prog="jaxhair", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    def scene_args(p, need_point=False):
-        p.add_argument("--state", choices=("P1", "P2"), default="P1")
+    def scene_args(p, need_point=False, states=("P1", "P2")):
+        p.add_argument("--state", choices=states, default="P1")
         p.add_argument("--D", type=float, default=2.0, help="hair spacing D/L (default 2)")
         p.add_argument("--omega", type=float, default=0.0, help="root tilt [deg]")
         p.add_argument("--3d", dest="three_d", action="store_true", help="3D array mapping")
         p.add_argument("--a-over-dy", dest="a_over_dy", type=float, default=0.25)
+        p.add_argument(
+            "--pressure",
+            type=float,
+            default=0.0,
+            help="Laplace pressure P = p L / gamma = L / R, |P| D / 2 < 1 (default 0; P > 0: "
+            "liquid pressure above the gas's, interfaces sag into the gaps)",
+        )
         if need_point:
             p.add_argument("--theta", type=float, required=True, help="Young angle [deg]")
             p.add_argument("--w", type=float, required=True, help="w = sqrt(gamma/K) L")
@@ -347,7 +465,7 @@ def _parser():
     p.set_defaults(func=cmd_phase)
 
     p = sub.add_parser("shape", help="draw hairs and interface at one point")
-    scene_args(p, need_point=True)
+    scene_args(p, need_point=True, states=("P1", "P2", "F"))
     p.add_argument("--out", required=True, help="output PNG (data beside it)")
     p.set_defaults(func=cmd_shape)
 
@@ -358,7 +476,7 @@ def _parser():
     p.set_defaults(func=cmd_boundaries)
 
     p = sub.add_parser("point", help="equilibria at one parameter point")
-    scene_args(p, need_point=True)
+    scene_args(p, need_point=True, states=("P1", "P2", "F"))
     p.add_argument("--n", type=int, default=64, help="segments per hair of the discrete check")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_point)

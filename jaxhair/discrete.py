@@ -52,7 +52,15 @@ from typing import Literal, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jaxhair.params import HairParams, Scene, check_segments, root_angle, wetting_angles
+from jaxhair import pressure
+from jaxhair.params import (
+    HairParams,
+    Scene,
+    check_segments,
+    pressure_value,
+    root_angle,
+    wetting_angles,
+)
 
 RULES = ("trapezoid", "midpoint", "exact")
 
@@ -108,7 +116,8 @@ class Observables(NamedTuple):
         psi0: psi(s0).
         psi_tip: psi(1).
         alpha: direction of the interface force on the tip from +z (atan2(Lambda_x, Lambda_z)
-            for P1, pi/2 for P2).
+            for P1, pi/2 for P2; under pressure the arc's tangent at the tip, that angle plus
+            the arc's half angle arcsin(|Lambda| P / 2)).
         lam: interface length |Lambda|.
         x_tip: x(1) - x(0), horizontal tip displacement.
         pinned: Gibbs pinning test alpha - psi_tip < theta_pin (paper eq. depin; anti-Cassie
@@ -294,8 +303,44 @@ def energy(y, scene: Scene, params: HairParams, mesh: Mesh):
     q = y[1:]
     bending = 0.5 * jnp.sum(q * q) / params.w**2
     wetting = -(jnp.cos(y[0]) ** 2) * jnp.cos(theta_shape)  # -(1 - s0) cos(theta)
+    if scene.pressure:
+        return bending + wetting + pressure_interface(y, scene, params, mesh)
     dx, dz, _ = _upper_chord(y, scene, params, mesh, need_z=scene.state == "P1")
     return bending + wetting + _interface_excess(dx, dz, scene, params)
+
+
+def rule_positions(y, scene: Scene, params: HairParams, mesh: Mesh):
+    """Node positions ``(x, z)`` (N + 1 each, root at the origin) with the mesh's rule on BOTH
+    segment groups: the geometry the pressure energy sees (under pressure the dry lower part
+    carries the load, so psi is not linear there and ``n_lower`` should grow with N)."""
+    psi = node_angles(y, scene, params, mesh)
+    d_lo, d_up, h1, h2 = _increments(y, mesh)
+    n1 = mesh.n_lower
+    lx, lz = _segment_vectors(psi[: n1 + 1], d_lo, mesh.rule)
+    ux, uz = _segment_vectors(psi[n1:], d_up, mesh.rule)
+    zero = jnp.zeros((1,), y.dtype)
+    x = jnp.concatenate([zero, jnp.cumsum(jnp.concatenate([h1 * lx, h2 * ux]))])
+    z = jnp.concatenate([zero, jnp.cumsum(jnp.concatenate([h1 * lz, h2 * uz]))])
+    return x, z
+
+
+def pressure_interface(y, scene: Scene, params: HairParams, mesh: Mesh):
+    """Interface and pressure energy of P1 under a Laplace pressure, relative to F at the same
+    P [gamma L] (module :mod:`jaxhair.pressure`): the arc of radius 1/P from the tip of hair n
+    to the contact point on hair n+1 (``length - P x arc-chord area``) plus ``P int z dx`` along
+    the chord and up the wetted part of hair n+1, minus the same for straight F hairs
+    (``D g(P D/2) + P D cos(Omega)``). Equals ``|Lambda| - D`` at P = 0."""
+    P = pressure_value(params)
+    x, z = rule_positions(y=y, scene=scene, params=params, mesh=mesh)
+    n1 = mesh.n_lower
+    xc, zc = params.D + x[n1], z[n1]  # contact point on hair n+1
+    c = jnp.sqrt((xc - x[-1]) ** 2 + (zc - z[-1]) ** 2)
+    area_path = pressure.chord_z_dx(x[-1], z[-1], xc, zc) + pressure.polyline_z_dx(
+        params.D + x[n1:], z[n1:]
+    )
+    om = root_angle(scene, params)
+    ref = pressure.arc_energy(params.D, P) + P * params.D * jnp.cos(om)
+    return pressure.arc_energy(c, P) + P * area_path - ref
 
 
 def observables(y, scene: Scene, params: HairParams, mesh: Mesh) -> Observables:
@@ -305,6 +350,9 @@ def observables(y, scene: Scene, params: HairParams, mesh: Mesh) -> Observables:
     lam = _interface_length(dx, dz, scene, params)
     if scene.state == "P1":
         alpha = jnp.arctan2(params.D - dx, -dz)
+        if scene.pressure:
+            # the arc leaves the tip turned by its half angle from the chord (into the gas)
+            alpha = alpha + pressure.arc_half_angle(lam, pressure_value(params))
     else:
         alpha = jnp.full_like(dx, 0.5 * math.pi)
     d_lo, _, h1, _ = _increments(y, mesh)

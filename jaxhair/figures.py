@@ -206,6 +206,51 @@ def hair_profile_points(state, theta, w, D, omega=0.0, s0=None, n=120):
     return {"hairs": hairs, "interface": interface, "s0": s0}
 
 
+def pressure_profile_points(state, theta, w, D, omega=0.0, pressure=0.1, n_segments=32):
+    """Hairs and interface arcs of the discrete state under a Laplace pressure, for drawing
+    (same keys as :func:`hair_profile_points`, plus ``"state"``, ``"metastable"``,
+    ``"psi_tip"``). ``state`` ``"F"`` is the discrete F state (jaxhair.suspended); ``"P1"`` the
+    discrete minimum reached from the stable zero-pressure equilibrium (or s0 = 0.9), which may
+    slide to F or C."""
+    from jaxhair import discrete, minimise, stability, suspended
+    from jaxhair import pressure as pr
+
+    scene = Scene("P1", tilted=True, pressure=True)
+    p = HairParams(
+        theta=jnp.asarray(theta), w=jnp.asarray(w), D=jnp.asarray(D),
+        omega=jnp.asarray(omega), a_over_dy=jnp.asarray(0.0), pressure=jnp.asarray(pressure),
+    )  # fmt: skip
+    if state == "F":
+        mesh = suspended.f_mesh(n_segments)
+        f = suspended.f_state(scene, p, mesh)
+        y, name, meta = f.y, "F", bool(f.metastable)
+    else:
+        mesh = discrete.mesh(n_segments, n_lower=n_segments // 2)
+        eq = analytic.equilibria(Scene("P1", tilted=True), p)
+        good = np.asarray(eq.stable & eq.pinned & eq.valid)
+        s0 = float(np.asarray(eq.s0)[good][0]) if good.any() else 0.9
+        y0 = stability.exact_start(scene, p, mesh, s0)
+        res = minimise.minimise(scene, p, mesh, y0)
+        cl = stability.classify(scene, p, res, mesh)
+        y, name, meta = res.y, stability.state_name(cl.state), bool(cl.metastable)
+    x, z = (np.asarray(a) for a in discrete.rule_positions(y=y, scene=scene, params=p, mesh=mesh))
+    n1 = mesh.n_lower
+    hairs = [(j * D + x, z) for j in range(3)]
+    interface = []
+    for j in range(3):
+        ax_, az_ = pr.arc_points(j * D + x[-1], z[-1], (j + 1) * D + x[n1], z[n1], pressure)
+        interface.append((np.asarray(ax_), np.asarray(az_)))
+    ob = discrete.observables(y=y, scene=scene, params=p, mesh=mesh)
+    return {
+        "hairs": hairs,
+        "interface": interface,
+        "s0": float(ob.s0),
+        "state": name,
+        "metastable": meta,
+        "psi_tip": float(ob.psi_tip),
+    }
+
+
 def draw_profile_inset(ax, profile, bounds):
     """Draw hairs (green) and interface (blue) in an inset axes at ``bounds`` (axes coords)."""
     inset = ax.inset_axes(bounds)
@@ -264,6 +309,7 @@ __all__ = [
     "draw_profile_inset",
     "free_energy_curves",
     "hair_profile_points",
+    "pressure_profile_points",
     "phase_boundaries",
     "plot_free_energy_curves",
     "plot_phase_boundaries",

@@ -649,7 +649,7 @@ def _finish(scene, mesh, options, params, raw: RawSolution) -> MinimiseResult:
     )
 
 
-_FIELDS = ("theta", "w", "D", "omega", "a_over_dy")
+_FIELDS = ("theta", "w", "D", "omega", "a_over_dy", "pressure")
 
 
 def _flat_params(params: HairParams, shape, dtype) -> HairParams:
@@ -659,6 +659,7 @@ def _flat_params(params: HairParams, shape, dtype) -> HairParams:
         **{
             f: jnp.broadcast_to(jnp.asarray(getattr(params, f), dtype), shape).reshape(B)
             for f in _FIELDS
+            if getattr(params, f) is not None  # pressure: None means none (no leaf)
         }
     )
 
@@ -679,7 +680,8 @@ def _batch_inputs(scene, params, mesh, y0, s0):
     without ``y0`` the start is the straight hair at contact height ``s0``.
     """
     dtype = jnp.result_type(float)
-    shape = jnp.broadcast_shapes(*(jnp.shape(getattr(params, f)) for f in _FIELDS))
+    leaves = [getattr(params, f) for f in _FIELDS]
+    shape = jnp.broadcast_shapes(*(jnp.shape(v) for v in leaves if v is not None))
     shape = jnp.broadcast_shapes(shape, jnp.shape(s0))
     if y0 is not None:
         shape = jnp.broadcast_shapes(shape, jnp.shape(y0)[:-1])

@@ -50,14 +50,24 @@ class Scene:
         three_d: use the 3D array mapping (paper eqs. hairCassie, hairantiCassie): the Young
             angle is replaced by the Cassie angle in the shape and equilibrium and by the
             anti-Cassie angle in the pinning test. Needs ``params.a_over_dy``.
+        pressure: Laplace pressure terms (module :mod:`jaxhair.pressure`): interfaces are arcs
+            of radius 1/P and the energy has ``-P x (liquid area)``. With ``False`` (default)
+            none of these terms is compiled and ``params.pressure`` is ignored. P1 only (the
+            doublet's two-height interfaces under pressure are not modelled).
     """
 
     state: State = "P1"
     tilted: bool = False
     three_d: bool = False
+    pressure: bool = False
 
     def __post_init__(self):
         check_state(self.state)
+        if self.state == "P2" and self.pressure:
+            raise ValueError(
+                "state 'P2' with pressure=True is not supported: Laplace pressure is modelled "
+                "for the singlet (P1, F, C) only"
+            )
         if self.state == "P2" and self.tilted:
             raise ValueError(
                 "state 'P2' with tilted=True is not supported: the doublet's mirror symmetry "
@@ -76,6 +86,13 @@ class HairParams:
         D: hair spacing D/L (Dx/L in 3D), > 0.
         omega: signed root inclination Omega from +z toward +x [rad], |omega| < pi/2.
         a_over_dy: hair radius over the y-spacing, a/Dy, in (0, 0.5] (3D only).
+        pressure: Laplace pressure P = p L / gamma = L / R (liquid minus gas, in gamma/L), with
+            |P| D / 2 < 1 (an arc of radius 1/|P| must span the spacing). P > 0: interfaces sag
+            into the gas and push the tips down (finite drop, diving insect); P < 0: they bulge
+            into the liquid and pull the tips up. Used only by ``Scene(pressure=True)``.
+            Default ``None``: no pressure, and no leaf in the pytree, so code that builds
+            ``HairParams`` from the first five fields and vmaps over it is unchanged
+            (:func:`pressure_value` reads it as 0).
     """
 
     theta: jax.Array
@@ -83,9 +100,20 @@ class HairParams:
     D: jax.Array
     omega: jax.Array = 0.0
     a_over_dy: jax.Array = 0.0
+    pressure: jax.Array | None = None
 
 
-def make_params(theta, w, D, omega=0.0, a_over_dy=0.0, *, scene: Scene | None = None):
+def pressure_value(params: HairParams):
+    """The Laplace pressure of ``params`` [gamma/L]: ``params.pressure``, or 0 where it is
+    ``None`` (the default)."""
+    if params.pressure is None:
+        return jnp.zeros_like(jnp.asarray(params.w))
+    return params.pressure
+
+
+def make_params(
+    theta, w, D, omega=0.0, a_over_dy=0.0, *, scene: Scene | None = None, pressure=None
+):
     """Build :class:`HairParams` from numbers or arrays, validating them outside ``jit``.
 
     Raises ``ValueError`` naming the parameter, its offending value and the allowed range
@@ -94,13 +122,14 @@ def make_params(theta, w, D, omega=0.0, a_over_dy=0.0, *, scene: Scene | None = 
     checked (validation belongs outside traced code).
     """
     scene = Scene() if scene is None else scene
-    _check_numbers(scene, theta, w, D, omega, a_over_dy)
+    _check_numbers(scene, theta, w, D, omega, a_over_dy, pressure)
     return HairParams(
         theta=jnp.asarray(theta),
         w=jnp.asarray(w),
         D=jnp.asarray(D),
         omega=jnp.asarray(omega),
         a_over_dy=jnp.asarray(a_over_dy),
+        pressure=None if pressure is None else jnp.asarray(pressure),
     )
 
 
@@ -108,11 +137,13 @@ def validate_params(scene: Scene, params: HairParams) -> HairParams:
     """Check an existing :class:`HairParams` (e.g. built directly, not by :func:`make_params`)
     against ``scene`` with the same rules as :func:`make_params`; returns ``params`` unchanged.
     Host side: call it at the entry of a public function, outside ``jit`` (tracers pass)."""
-    _check_numbers(scene, params.theta, params.w, params.D, params.omega, params.a_over_dy)
+    _check_numbers(
+        scene, params.theta, params.w, params.D, params.omega, params.a_over_dy, params.pressure
+    )
     return params
 
 
-def _check_numbers(scene, theta, w, D, omega, a_over_dy):
+def _check_numbers(scene, theta, w, D, omega, a_over_dy, pressure=None):
     _check("theta", theta, 0.0, math.pi, "(0, pi) rad")
     _check("w", w, 0.0, math.inf, "(0, inf)")
     _check("D", D, 0.0, math.inf, "(0, inf)")
@@ -130,6 +161,28 @@ def _check_numbers(scene, theta, w, D, omega, a_over_dy):
         )
     if scene.three_d:
         _check("a_over_dy", a_over_dy, 0.0, 0.5, "(0, 0.5]", closed_hi=True)
+    if pressure is not None:
+        check_pressure(pressure, D)
+
+
+def check_pressure(pressure, D, name: str = "pressure"):
+    """Laplace pressure must be finite with ``|P| D / 2 < 1`` (no arc of radius 1/|P| spans D
+    otherwise). ValueError naming the parameter and the allowed range ``(-2/D, 2/D)``."""
+    if isinstance(pressure, jax.core.Tracer) or isinstance(D, jax.core.Tracer):
+        return pressure
+    arr = _as_real_array(name, pressure)
+    d = np.broadcast_to(_as_real_array("D", D), np.broadcast_shapes(arr.shape, np.shape(D)))
+    arr = np.broadcast_to(arr, d.shape)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        bad = ~np.isfinite(arr) | ~(np.abs(arr) * d < 2.0)
+    if np.any(bad):
+        i = np.flatnonzero(bad.ravel())[0]
+        lim = 2.0 / float(d.ravel()[i])
+        raise ValueError(
+            f"{name} = {float(arr.ravel()[i])!r} is outside the allowed range "
+            f"({-lim:.6g}, {lim:.6g}) (|P| D / 2 < 1 at D = {float(d.ravel()[i])!r})"
+        )
+    return pressure
 
 
 def _as_real_array(name, value):

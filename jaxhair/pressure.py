@@ -1,0 +1,147 @@
+"""Geometry of a liquid interface under a Laplace pressure: circular arcs and polygon areas.
+
+Units: lengths in L, pressure ``P = p L / gamma`` (so an arc has radius 1/P), energies in
+gamma L per unit depth. Pure functions of arrays, no jaxhair imports (the discrete energy,
+:func:`jaxhair.discrete.energy`, calls them when ``Scene.pressure`` is on).
+
+Conventions (module :mod:`jaxhair.laplace` and PHYSICS.md, "Laplace pressure"):
+
+* P > 0: the liquid (above the interface) is at the higher pressure; every interface is the
+  arc of radius 1/P on its chord, bulging to the RIGHT of the chord directed from the tip of
+  hair n to its contact point on hair n+1, i.e. into the gas. P < 0: the arc bulges into the
+  liquid (gas at the higher pressure, e.g. suction).
+* The grand potential of an interface with chord ``c`` is ``length - P x (liquid area)``.
+  The liquid area is measured from a fixed level Z_ref above everything:
+  ``A = D Z_ref - int_path z dx + A_seg``, where the path runs from the tip of hair n along the
+  chord to the contact point and then up the wetted part of hair n+1 to its tip (one period),
+  and ``A_seg`` is the signed area between the chord and the arc. So, up to the constant
+  ``-P D Z_ref``, ``length - P A = c g(c P / 2) + P int_path z dx`` with
+  ``c g(u) = (1/P)(arcsin u + u sqrt(1 - u^2))`` (:func:`arc_energy`).
+* The arc of radius 1/P is the stationary point of ``length - P x area`` for fixed ends, so the
+  derivatives of :func:`arc_energy` with respect to the chord's ends are the line tensions along
+  the arc's end tangents (envelope theorem): autodiff of the energy gives the interface forces
+  on the hairs and the pressure load on the wetted hair; none is written by hand.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax.numpy as jnp
+import numpy as np
+
+__all__ = [
+    "arc_energy",
+    "arc_half_angle",
+    "arc_length",
+    "arc_points",
+    "arc_sag",
+    "chord_z_dx",
+    "fits",
+    "polyline_z_dx",
+    "segment_area",
+]
+
+# g(u) = int_0^1 sqrt(1 - u^2 t^2) dt = sum_n c_n u^(2n): Maclaurin coefficients of
+# (arcsin u + u sqrt(1 - u^2)) / (2u). Used for |u| < _SERIES_U, where the closed form cancels
+# (0/0 at u = 0); 12 terms leave a remainder below (0.25)^24 ~ 3e-15 relative.
+_SERIES_U = 0.25
+_N_SERIES = 12
+
+
+def _g_coefficients(n):
+    out = []
+    for j in range(n):
+        asin_c = math.comb(2 * j, j) / (4**j * (2 * j + 1))  # arcsin: u^(2j+1)
+        sqrt_c = math.comb(2 * j, j) / (4**j * (1 - 2 * j))  # sqrt(1 - x): x^j
+        out.append(0.5 * (asin_c + sqrt_c))
+    return np.array(out)
+
+
+_G = _g_coefficients(_N_SERIES)
+
+
+def _g(u):
+    """g(u) = (arcsin u + u sqrt(1 - u^2)) / (2u), g(0) = 1; even in u; NaN for |u| > 1."""
+    u2 = u * u
+    series = jnp.zeros_like(u)
+    for c in _G[::-1]:
+        series = series * u2 + c
+    big = jnp.abs(u) >= _SERIES_U
+    ub = jnp.where(big, u, 0.5)
+    closed = (jnp.arcsin(ub) + ub * jnp.sqrt(jnp.maximum(1.0 - ub * ub, 0.0))) / (2.0 * ub)
+    return jnp.where(big, closed, series)
+
+
+def arc_energy(c, P):
+    """``length - P x (arc-chord area)`` of the arc of radius 1/P on a chord of length ``c``
+    [gamma L]: ``c g(c P/2)``; ``c`` at P = 0 (continuous, even in P), ``c - c^3 P^2/24 + ...``.
+    NaN where ``|P| c / 2 > 1`` (no such arc; see :func:`fits`)."""
+    return c * _g(0.5 * c * P)
+
+
+def fits(c, P):
+    """Whether an arc of radius 1/|P| spans the chord ``c``: ``|P| c / 2 < 1``."""
+    return jnp.abs(0.5 * c * P) < 1.0
+
+
+def arc_half_angle(c, P):
+    """Half the angle the arc subtends, ``phi = arcsin(c P / 2)`` [rad], signed like P: the
+    arc's tangent at each end makes the angle phi with the chord (for the F chord of length D
+    this is the paper's beta)."""
+    return jnp.arcsin(0.5 * c * P)
+
+
+def arc_length(c, P):
+    """Arc length ``2 phi / P`` [L] (``c`` at P = 0)."""
+    u = 0.5 * c * P
+    # 2 arcsin(u)/P = c arcsin(u)/u; arcsin(u)/u by its series near 0
+    u2 = u * u
+    series = 1.0 + u2 / 6.0 + 3.0 * u2 * u2 / 40.0 + 5.0 * u2**3 / 112.0 + 35.0 * u2**4 / 1152.0
+    big = jnp.abs(u) >= 0.05  # series remainder < 63/2816 u^10 ~ 2e-15 there
+    ub = jnp.where(big, u, 0.5)
+    return c * jnp.where(big, jnp.arcsin(ub) / ub, series)
+
+
+def segment_area(c, P):
+    """Signed area between chord and arc [L^2], ``R^2 (phi - sin phi cos phi)`` with R = 1/P:
+    positive (bulge into the gas) for P > 0; ``c^3 P / 12`` for small P."""
+    return (arc_length(c, P) - arc_energy(c, P)) / jnp.where(P != 0, P, 1.0) * (P != 0)
+
+
+def arc_sag(c, P):
+    """Depth of the arc below its chord's midpoint [L], ``R (1 - cos phi)`` (signed like P)."""
+    u = 0.5 * c * P
+    return 0.5 * c * u / (1.0 + jnp.sqrt(jnp.maximum(1.0 - u * u, 0.0)))
+
+
+def chord_z_dx(xa, za, xb, zb):
+    """Line integral of z dx along the straight chord from (xa, za) to (xb, zb) [L^2]."""
+    return 0.5 * (za + zb) * (xb - xa)
+
+
+def polyline_z_dx(x, z):
+    """Line integral of z dx along the polyline through the nodes (x[i], z[i]) [L^2]: the
+    (signed) area under it, exact for the polygon (its derivative in the nodes is the normal
+    pressure load on each straight segment, shared equally by its two ends)."""
+    return jnp.sum(0.5 * (z[1:] + z[:-1]) * (x[1:] - x[:-1]))
+
+
+def arc_points(xa, za, xb, zb, P, n: int = 33):
+    """``n`` points (x, z) on the arc of radius 1/P from (xa, za) to (xb, zb), bulging to the
+    right of the directed chord for P > 0 (for plots and the crossing flags)."""
+    dx, dz = xb - xa, zb - za
+    c = jnp.sqrt(dx * dx + dz * dz)
+    t = jnp.linspace(0.0, 1.0, n)
+    # point on the chord plus the circle's offset along the right normal (dz, -dx)/c: the
+    # offset of a circle of radius R through both ends at chord parameter t is
+    # sqrt(R^2 - (t - 1/2)^2 c^2) - sqrt(R^2 - c^2/4), written without cancellation
+    u = 0.5 * c * P
+    a = (t - 0.5) * c * P  # (t - 1/2) c / R, signed with P
+    root_a = jnp.sqrt(jnp.maximum(1.0 - a * a, 0.0))
+    root_u = jnp.sqrt(jnp.maximum(1.0 - u * u, 0.0))
+    # (sqrt(1 - a^2) - sqrt(1 - u^2)) / P = (u^2 - a^2) / (P (sqrt(1-a^2) + sqrt(1-u^2)))
+    safe_p = jnp.where(P != 0, P, 1.0)
+    off = jnp.where(P != 0, (u * u - a * a) / (safe_p * (root_a + root_u)), 0.0)
+    nx, nz = dz / c, -dx / c
+    return xa + t * dx + off * nx, za + t * dz + off * nz
