@@ -1,4 +1,5 @@
-"""``jaxhair reproduce``: the paper's figures 3, 4, 6 and 8 on the default scene (D/L = 2)."""
+"""``jaxhair reproduce``: the paper's figures 3, 4, 6 and 8 on the default scene (D/L = 2), and
+``laplace.png`` (Sec. "The effect of Laplace Pressure")."""
 
 from __future__ import annotations
 
@@ -52,6 +53,66 @@ def _phase_figure(name, title, datasets, insets, out_dir, params, w_max):
     plt.close(fig)
 
 
+# Laplace figure: pressures overlaid, and the three panels of the paper's schematic at P = 0.2
+# (w_B = 2.48): (state, theta_deg, w, label)
+LAPLACE_P = (0.0, 0.05, 0.1, 0.2)
+_LAPLACE_PANELS = [
+    ("F", 120.0, 2.0, "(a) w < w_B: straight F"),
+    ("F", 160.0, 2.6, "(b) w > w_B: buckled, pinned F"),
+    ("P1", 120.0, 2.6, "(c) tip depinned: P"),
+]
+
+
+def _laplace_figure(out_dir, w_max=3.0):
+    """Fig. 4a's P1 boundaries (analytic, P = 0) with the F lines of jaxhair.laplace at each
+    pressure (F -> P by tip depinning, 90 + beta below w_B) and the buckling flexibility w_B;
+    insets: discrete states under P = 0.2 for the schematic's three panels."""
+    import numpy as np
+
+    from jaxhair import laplace
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    base = figures.phase_boundaries(D=D, state="P1")
+    figures.plot_phase_boundaries(ax, base, colour="black", label_prefix="P = 0: ")
+    ws = np.linspace(w_max / 150, w_max, 150)
+    blob = {"P0": base}
+    colours = ("black", "tab:blue", "tab:orange", "tab:red")
+    for P, col in zip(LAPLACE_P, colours, strict=True):
+        th = np.asarray(laplace.depinning_theta(w=ws, P=P, D=D, omega=0.0)) / DEG
+        ax.plot(th, ws, color=col, lw=1.2, label=f"P = {P:g}: F->P (tip depinning)")
+        wb = float(laplace.buckling_w(P, D))
+        if wb < w_max:
+            ax.axhline(wb, color=col, ls=":", lw=1.0, label=f"P = {P:g}: w_B = {wb:.3f}")
+        blob[f"P={P:g}"] = {"F->P (tip depinning)": np.stack([th, ws], 1), "buckling_w": wb}
+    panels = {}
+    for i, (state, theta, w, label) in enumerate(_LAPLACE_PANELS):
+        prof = figures.pressure_profile_points(state, theta * DEG, w, D, 0.0, 0.2)
+        bounds = (0.02 + 0.33 * i, 1.04, 0.30, 0.2)
+        inset = figures.draw_profile_inset(ax, prof, bounds)
+        inset.set_title(
+            f"{label}\n{prof['state']}, metastable {prof['metastable']}", fontsize=6, pad=1
+        )
+        ax.plot(theta, w, "x", color="green")
+        panels[label] = {"s0": prof["s0"], "psi_tip_deg": prof["psi_tip"] / DEG}
+        panels[label].update(state=prof["state"], metastable=prof["metastable"])
+    ax.set_xlim(30, 180)
+    ax.set_ylim(0, w_max)
+    ax.set_title(
+        "Laplace pressure, D/L = 2 (P1 map at P = 0; F lines at each P)", fontsize=8, pad=95
+    )
+    ax.legend(fontsize=5, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    params = {
+        "D": D,
+        "pressures": list(LAPLACE_P),
+        "panels_pressure": 0.2,
+        "panels": panels,
+        "source": "analytic P1 boundaries at P = 0, jaxhair.laplace F lines, discrete "
+        "states (jaxhair.suspended / minimiser) for the panels",
+    }
+    figures.write_figure(fig, out_dir, "laplace", blob, params)
+    plt.close(fig)
+
+
 def reproduce(out_dir, progress=True):
     """Write fig3a-c, fig4a-b, fig6, fig8a-b (PNG + .npz + .json) into ``out_dir``."""
     written = []
@@ -101,4 +162,7 @@ def reproduce(out_dir, progress=True):
         _phase_figure(name, title, datasets, insets, out_dir, params, w_max)
         written.append(name)
         _log(progress, f"[{time.perf_counter() - t0:5.0f} s] {name}")
+    _laplace_figure(out_dir)
+    written.append("laplace")
+    _log(progress, f"[{time.perf_counter() - t0:5.0f} s] laplace")
     return written
