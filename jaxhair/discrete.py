@@ -124,7 +124,9 @@ class Observables(NamedTuple):
             angle in 3D).
         touching: outside the model's validity: P2, the facing tips of a doublet overlap
             (2 x_tip >= D); P1, the tip reaches the next hair's contact point (x(1) - x(s0)
-            >= D, the analytic core's ``SHAPE_CLEARANCE``).
+            >= D, the analytic core's ``SHAPE_CLEARANCE``); under pressure also where the arc
+            meets hair n+1 from its dry side (contact angle there >= pi: the arc would cross
+            the hair) or no arc of radius 1/P spans the chord.
     """
 
     s0: jax.Array
@@ -348,11 +350,19 @@ def observables(y, scene: Scene, params: HairParams, mesh: Mesh) -> Observables:
     _, theta_pin = wetting_angles(scene, params)
     dx, dz, psi = _upper_chord(y, scene, params, mesh, need_z=True)
     lam = _interface_length(dx, dz, scene, params)
+    crosses = False
     if scene.state == "P1":
         alpha = jnp.arctan2(params.D - dx, -dz)
         if scene.pressure:
-            # the arc leaves the tip turned by its half angle from the chord (into the gas)
-            alpha = alpha + pressure.arc_half_angle(lam, pressure_value(params))
+            # the arc leaves the tip turned by its half angle from the chord (into the gas) and
+            # arrives at the contact point turned the other way; there its contact angle
+            # pi - alpha_end + psi0 must stay below pi, else the arc meets hair n+1 from the
+            # dry side, i.e. it would cross the hair
+            phi = pressure.arc_half_angle(lam, pressure_value(params))
+            crosses = (math.pi - (alpha - phi) + psi[mesh.n_lower] >= math.pi) | ~pressure.fits(
+                lam, pressure_value(params)
+            )
+            alpha = alpha + phi
     else:
         alpha = jnp.full_like(dx, 0.5 * math.pi)
     d_lo, _, h1, _ = _increments(y, mesh)
@@ -365,7 +375,7 @@ def observables(y, scene: Scene, params: HairParams, mesh: Mesh) -> Observables:
     else:
         # the interface runs from the tip to the next hair's contact point, D - dx to the
         # right of it: at dx >= D it would run backwards (as analytic.SHAPE_CLEARANCE)
-        touching = dx >= params.D
+        touching = (dx >= params.D) | crosses
     return Observables(
         s0=contact_height(y),
         psi0=psi[mesh.n_lower],

@@ -70,8 +70,10 @@ class FState(NamedTuple):
         kkt_multiplier: derivative of the energy into s0 < 1 [gamma L per L]; <= 0: the contact
             line slides down the face the tip leans away from (F -> P1, or -> C).
         pinned: Gibbs test at the tip with the arc's angle.
-        metastable: converged, kkt > 0, min_eigenvalue > 0 and pinned.
-        reason: :data:`jaxhair.stability.REASONS` code (UPPER_BOUND when metastable).
+        metastable: converged, kkt > 0, min_eigenvalue > 0, pinned and not ``touching``.
+        reason: :data:`jaxhair.stability.REASONS` code (UPPER_BOUND when metastable;
+            HAIRS_TOUCH where the arc would cross the hair: a tip bent past 90 deg - beta, whose
+            arc arrives from the hair's dry side, so 90 deg + beta + psi_tip >= 180 deg).
     """
 
     y: jax.Array
@@ -114,15 +116,19 @@ def f_state(scene: Scene, params: HairParams, mesh: discrete.Mesh, y0=None) -> F
     kkt_ok = st.kkt_multiplier > 0
     hess_ok = st.min_eigenvalue > 0
     reason = jnp.where(
-        ~converged,
-        stability.NOT_CONVERGED,
+        ob.touching,
+        stability.HAIRS_TOUCH,
         jnp.where(
-            ~kkt_ok,
-            stability.KKT_WRONG_SIGN,
+            ~converged,
+            stability.NOT_CONVERGED,
             jnp.where(
-                ~hess_ok,
-                stability.UNSTABLE,
-                jnp.where(~ob.pinned, stability.DEPINNED, stability.UPPER_BOUND),
+                ~kkt_ok,
+                stability.KKT_WRONG_SIGN,
+                jnp.where(
+                    ~hess_ok,
+                    stability.UNSTABLE,
+                    jnp.where(~ob.pinned, stability.DEPINNED, stability.UPPER_BOUND),
+                ),
             ),
         ),
     ).astype(jnp.int32)

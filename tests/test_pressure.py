@@ -175,7 +175,10 @@ def test_validation():
 # ---------------------------------------------------------------- the discrete F state
 
 NS = (8, 16, 32)
-F_CASES = np.array([[2.0, 3.0, 2.0, 0.0, 0.2], [2.0, 2.0, 2.0, 0.1, 0.15]])  # theta, w, D, om, P
+# theta, w, D, omega, P; the last is bent past 90 deg - beta (the arc would cross the hair)
+F_CASES = np.array(
+    [[2.0, 3.0, 2.0, 0.0, 0.2], [2.0, 2.0, 2.0, 0.1, 0.15], [2.9, 3.5, 2.0, 0.0, 0.2]]
+)
 
 
 @pytest.fixture(scope="module")
@@ -209,7 +212,7 @@ def f_runs():
             ps.append(c)
         pa = np.array(ps)
         p = HairParams(
-            *(jnp.asarray(pa[:, i]) for i in range(4)), jnp.zeros(2), jnp.asarray(pa[:, 4])
+            *(jnp.asarray(pa[:, i]) for i in range(4)), jnp.zeros(len(pa)), jnp.asarray(pa[:, 4])
         )
         out[n] = jax.tree_util.tree_map(np.asarray, run(p, jnp.asarray(np.array(ys))))
     return out, exact
@@ -240,6 +243,11 @@ def test_F_lines_from_the_kkt_multiplier(f_runs):
         # the discrete tip tangent differs from the node angle by O(h^2): 1e-4 at N = 32
         assert abs(r.kkt_multiplier[i] - ref) < 1e-4
         assert bool(r.pinned[i]) == (0.5 * math.pi + b - r.psi_tip[i] < theta)
+        crosses = 0.5 * math.pi + b + r.psi_tip[i] >= math.pi
+        assert (int(r.reason[i]) == stability.HAIRS_TOUCH) == crosses
+        # metastable exactly where theta lies above the F -> P line and the arc is valid
+        assert bool(r.metastable[i]) == (not crosses and theta > 0.5 * math.pi + b + r.psi_tip[i])
+    assert int(r.reason[2]) == stability.HAIRS_TOUCH  # psi_tip = 124 deg at w = 3.5
 
 
 def test_straight_F_verdict_and_buckling():
