@@ -113,6 +113,7 @@ _STYLE = {
     "P2->U": dict(color="black", ls="--"),
     "U->C": dict(color="black", ls="-."),
     "F unstable": dict(color="red", ls="--"),
+    "F->P (tip depinning)": dict(color="red", ls="-"),  # Laplace pressure (jaxhair.laplace)
 }
 
 
@@ -148,6 +149,7 @@ _ARROW_TEXT = {
     "P2->U": ("P₂→U", -1),
     "U->C": ("U→C", -1),
     "F unstable": ("F→P/C", -1),
+    "F->P (tip depinning)": ("F→P", -1),
 }
 
 
