@@ -313,3 +313,28 @@ def test_cli_boundary_lines_under_pressure():
     below = pts[:, 1] < out["buckling_w"]
     np.testing.assert_allclose(pts[below, 0], 90.0 + b, atol=1e-12)  # F -> C at 90 + beta
     assert np.all(np.diff(pts[~below, 0]) > 0)  # buckled tips depin at ever larger theta
+
+
+def test_cli_point_state_F_and_phase_under_pressure(tmp_path, capsys):
+    """`point --state F` reports the F block with psi_tip_deg next to the exact value;
+    `phase --pressure` writes its map with the F -> P line (N and grid small: cheap)."""
+    import json
+
+    from jaxhair import cli
+
+    args = ["point", "--state", "F", "--theta", "160", "--w", "2.6", "--pressure", "0.2"]
+    assert cli.main([*args, "--n", "16", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    d = out["discrete"]
+    keys = {"state", "outcome", "psi_tip_deg", "energy", "min_eigenvalue", "metastable"}
+    assert keys | {"pinned", "reason"} <= set(d)
+    assert d["state"] == "F" and d["metastable"]  # 160 deg > 90 + beta + psi_tip = 150 deg
+    # O(h^2): measured 0.21 deg at N = 16 and 0.052 deg at N = 32 for this point
+    assert abs(d["psi_tip_deg"] - out["exact"]["psi_tip_deg"]) < 0.5
+    png = tmp_path / "ph.png"
+    assert (
+        cli.main(["phase", "--grid", "3x3", "--pressure", "0.1", "--out", str(png), "--quiet"]) == 0
+    )
+    meta = json.loads(png.with_suffix(".json").read_text())
+    assert meta["pressure"] == 0.1
+    assert "curves/F->P_(tip_depinning)" in np.load(png.with_suffix(".npz")).files
