@@ -14,6 +14,16 @@ import sys
 import time
 from pathlib import Path
 
+__all__ = [
+    "DEG",
+    "cmd_boundaries",
+    "cmd_phase",
+    "cmd_point",
+    "cmd_reproduce",
+    "cmd_shape",
+    "main",
+]
+
 DEG = math.pi / 180.0
 
 
@@ -145,7 +155,7 @@ def _discrete_point(scene, p, eq, n_segments):
         y0 = discrete.initial_guess(scene, p, mesh, s0_start)
     options = dataclasses.replace(minimise.default_options(), hessian_check="none")
     res = minimise.minimise(scene, p, mesh, y0, options=options)
-    cl = stability.classify(scene, p, res, mesh)
+    cl = stability.classify(scene, p, mesh, res)
     ob = discrete.observables(y=res.y, scene=scene, params=p, mesh=mesh)
     return {
         "state": stability.state_name(cl.state),
@@ -158,6 +168,9 @@ def _discrete_point(scene, p, eq, n_segments):
         "metastable": bool(cl.metastable),
         "pinned": bool(cl.pinned),
         "reason": stability.reason_text(cl.reason, cl.failure),
+        # where the system is or goes (jaxhair.results.outcome): the state if metastable,
+        # C if depinned, the interior state if it leaves a bound, else "none"
+        "outcome": stability.state_name(cl.outcome),
         "n_segments": n_segments,
     }
 
@@ -237,17 +250,21 @@ def cmd_point(args):
         import dataclasses
 
         scene_p = dataclasses.replace(scene, tilted=True, pressure=True)
+        found = _discrete_point(scene_p, p, eq, args.n)
         out = {
             "analytic_zero_pressure": rows,
             "pressure": args.pressure,
-            "discrete": _discrete_point(scene_p, p, eq, args.n),
+            "discrete": found,
+            "outcome": found["outcome"],
             "F": _f_point(args, p, args.n),
         }
     else:
+        found = _discrete_point(scene, p, eq, args.n)
         out = {
             "analytic": rows,
             "suspended_metastable": bool(eq.suspended_metastable),
-            "discrete": _discrete_point(scene, p, eq, args.n),
+            "discrete": found,
+            "outcome": found["outcome"],
         }
     print(json.dumps(out) if args.json else json.dumps(out, indent=2))
 
@@ -273,7 +290,7 @@ def cmd_phase(args):
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from jaxhair import minimise, stability, sweep
+    from jaxhair import minimise, results, stability, sweep
     from jaxhair.figures import phase_boundaries, plot_phase_boundaries, write_figure
     from jaxhair.params import Scene
 
@@ -329,6 +346,8 @@ def cmd_phase(args):
     params = {k: getattr(args, k) for k in keys}
     params.update(grid=[n_theta, n_w], theta_min=args.theta_min, theta_max=args.theta_max)
     params.update(w_max=args.w_max, source="analytic verdict grid + analytic boundaries")
+    # the "outcome" arrays (and "discrete_outcome") are state codes: where the system is or goes
+    params.update(outcome_names={str(c): results.state_name(c) for c in range(8)})
     if args.discrete:
         ana = verdict["partial_metastable"]
         dis = verdict["discrete_partial_metastable"]

@@ -15,7 +15,9 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 
-from jaxhair import analytic, boundaries
+import jaxhair
+from jaxhair import analytic, boundaries, discrete, minimise, stability, suspended
+from jaxhair import pressure as pr
 from jaxhair.params import HairParams, Scene
 
 DEG = math.pi / 180.0
@@ -214,9 +216,6 @@ def pressure_profile_points(state, theta, w, D, omega=0.0, pressure=0.1, n_segme
     ``"psi_tip"``). ``state`` ``"F"`` is the discrete F state (jaxhair.suspended); ``"P1"`` the
     discrete minimum reached from the stable zero-pressure equilibrium (or s0 = 0.9), which may
     slide to F or C."""
-    from jaxhair import discrete, minimise, stability, suspended
-    from jaxhair import pressure as pr
-
     scene = Scene("P1", tilted=True, pressure=True)
     p = HairParams(
         theta=jnp.asarray(theta), w=jnp.asarray(w), D=jnp.asarray(D),
@@ -233,7 +232,7 @@ def pressure_profile_points(state, theta, w, D, omega=0.0, pressure=0.1, n_segme
         s0 = float(np.asarray(eq.s0)[good][0]) if good.any() else 0.9
         y0 = stability.exact_start(scene, p, mesh, s0)
         res = minimise.minimise(scene, p, mesh, y0)
-        cl = stability.classify(scene, p, res, mesh)
+        cl = stability.classify(scene, p, mesh, res)
         y, name, meta = res.y, stability.state_name(cl.state), bool(cl.metastable)
     x, z = (np.asarray(a) for a in discrete.rule_positions(y=y, scene=scene, params=p, mesh=mesh))
     n1 = mesh.n_lower
@@ -274,8 +273,6 @@ def write_figure(fig, out_dir, name, data, params):
     """Save ``name.png``, ``name.npz`` (flattened data) and ``name.json`` (parameters) in
     ``out_dir``, writing each to a temporary file first so an interrupted run leaves no
     partial file behind."""
-    from jaxhair import __version__
-
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     flat = {}
@@ -285,7 +282,7 @@ def write_figure(fig, out_dir, name, data, params):
         ".npz": lambda f: np.savez(f, **flat),
         ".json": lambda f: f.write(
             json.dumps(
-                {"figure": name, "jaxhair_version": __version__, **params}, indent=2
+                {"figure": name, "jaxhair_version": jaxhair.__version__, **params}, indent=2
             ).encode()
         ),
     }

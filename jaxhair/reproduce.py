@@ -11,8 +11,16 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 
-from jaxhair import figures  # noqa: E402
+from jaxhair import figures, laplace  # noqa: E402
+
+__all__ = [
+    "A_OVER_DY",
+    "D",
+    "DEG",
+    "reproduce",
+]
 
 DEG = math.pi / 180.0
 D = 2.0
@@ -67,10 +75,6 @@ def _laplace_figure(out_dir, w_max=3.0):
     """Fig. 4a's P1 boundaries (analytic, P = 0) with the F lines of jaxhair.laplace at each
     pressure (F -> P by tip depinning, 90 + beta below w_B) and the buckling flexibility w_B;
     insets: discrete states under P = 0.2 for the schematic's three panels."""
-    import numpy as np
-
-    from jaxhair import laplace
-
     fig, ax = plt.subplots(figsize=(6.4, 4.8))
     base = figures.phase_boundaries(D=D, state="P1")
     figures.plot_phase_boundaries(ax, base, colour="black", label_prefix="P = 0: ")
