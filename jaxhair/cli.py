@@ -47,6 +47,10 @@ def _check_common(args):
         _require("--pressure", pressure, -lim, lim, f"({-lim:.6g}, {lim:.6g}) (|P| D / 2 < 1)")
         if pressure != 0.0 and getattr(args, "state", None) == "P2":
             raise _InputError("--pressure must be 0 for --state P2 (pressure: P1 and F only)")
+        if pressure != 0.0 and getattr(args, "discrete", False):
+            raise _InputError(
+                "--pressure must be 0 with --discrete (the discrete sweep has no pressure yet)"
+            )
 
 
 def _setup_jax():
