@@ -26,8 +26,10 @@ LAYERS = {
     "elliptic": 1,
     "roots": 1,
     "programs": 1,
+    "pressure": 1,  # arc and polygon geometry under a Laplace pressure (no jaxhair imports)
     # 2: closed forms of the paper
     "closed_forms": 2,
+    "laplace": 2,  # exact F state under pressure (elliptic functions, roots)
     # 3: the exact core
     "analytic": 3,
     # 4: curves and verdicts from the exact core; the discrete model
@@ -48,6 +50,7 @@ LAYERS = {
     # 8: drivers: sweeps and designs
     "sweep": 8,
     "design": 8,
+    "suspended": 8,  # discrete F state (discrete, laplace, stability)
     # 9-12: figures, the dynamics' figures and films, the paper's reproduction, the command line
     "figures": 9,
     "dynamics_plot": 10,
