@@ -630,8 +630,14 @@ def verdict(st: Stability) -> str:
 # ---------------------------------------------------------------- batched drivers
 
 
+# The chain model has no Laplace pressure: only these fields are batched (and rebuilt in order).
+_CHAIN_FIELDS = ("theta", "w", "D", "omega", "a_over_dy")
+
+
 def _batch(params: HairParams, *extra):
-    fields = [getattr(params, f.name) for f in dataclasses.fields(HairParams)]
+    if params.pressure is not None:  # pytree structure, so known outside jit
+        raise ValueError("params.pressure must be None: the chain model has no Laplace pressure")
+    fields = [getattr(params, name) for name in _CHAIN_FIELDS]
     leaves = [jnp.asarray(v, float) for v in (*fields, *extra)]
     shape = jnp.broadcast_shapes(*(v.shape for v in leaves))
     flat = [jnp.broadcast_to(v, shape).reshape(-1) for v in leaves]
