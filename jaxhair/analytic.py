@@ -15,31 +15,36 @@ cd = cn/dn, sd = sn/dn (parameter m = k^2) and k' = sqrt(1 - m):
 
 The physical branch has a contact angle in (0, pi), i.e. cd(u) > 0, i.e. u < K(m) (one lobe of the
 elastica above s0), and for P1 alpha in [pi/2, pi]. On that domain the root is searched in
-y = log(1 - m), which resolves m -> 1 (stiff interface pull on floppy hairs); the root closest to
-m = 1 is the physical one (checked against discrete minimisation, see tests). The P1 condition is
-written with arccos (not cos) so that it has no periodic spurious roots.
+z = log(1 - m) + 2u, i.e. in v = K(m) - u ~ ln 4 - z/2, with the elastica written through the
+reflection v = K - u (:mod:`jaxhair.elastica`): this stays exact as m -> 1, where floppy hairs
+(w (1 - s0) of tens to thousands) put the elastica into a boundary layer of width ~1/w and
+1 - m underflows. The root closest to m = 1 (largest v) is the physical one (checked against
+discrete minimisation, see tests). The P1 condition is written with arccos (not cos) so that it
+has no periodic spurious roots.
 """
 
 from __future__ import annotations
 
-import math
 from functools import partial
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 
-from jaxhair.elliptic import ellipe, ellipeinc, ellipj
+from jaxhair.elastica import Upper, upper_segment, z_range
+from jaxhair.elliptic import ellipj
 from jaxhair.params import HairParams, Scene, root_angle, wetting_angles
 from jaxhair.roots import solve_root
 
 # Reasons a shape solve can fail (bit flags, combined with |).
 SHAPE_OK = 0
 SHAPE_NO_ROOT = 1  # no root on the physical branch (e.g. hairs would overlap, D too small)
-SHAPE_SATURATED = 2  # u >= K(1 - 4 eps): the elliptic parameter m is not representable (w huge)
+# No longer raised (kept for compatibility): the shape is solved in z = log(1 - m) + 2u
+# (jaxhair.elastica), which stays accurate for any w (1 - s0); it used to mean m within rounding
+# of 1.
+SHAPE_SATURATED = 2
 SHAPE_NOT_FINITE = 4
-# Not a failure: the root is usable, but the shape equations hold only to ``Shape.residual``,
-# or 1 - m < sqrt(eps) is resolved only to eps / (1 - m) relative (m next to 1: floppy hairs).
+# Not a failure: the root is usable, but the shape equations hold only to ``Shape.residual``.
 SHAPE_IMPRECISE = 8
 # P1 only: the tip does not stay short of the next hair, D - int_{s0}^1 sin(psi) ds <= 0 (the P1
 # condition fixes only D cos(alpha), so a root can put the tip at or beyond the contact point's
@@ -50,13 +55,15 @@ _SHAPE_REASONS = {
     SHAPE_NO_ROOT: "no physical root of the shape equations (hairs overlap or D too small)",
     SHAPE_SATURATED: "elliptic parameter m within rounding of 1 (w (1 - s0) too large)",
     SHAPE_NOT_FINITE: "non-finite value in the shape solution",
-    SHAPE_IMPRECISE: "imprecise: shape equations hold only to Shape.residual (m next to 1)",
+    SHAPE_IMPRECISE: "imprecise: shape equations hold only to Shape.residual",
     SHAPE_CLEARANCE: "P1 tip at or beyond the next hair (D - int_s0^1 sin psi ds <= 0)",
 }
 
-# y = log(1 - m) is scanned on this many points, then refined by multisection rounds.
-_N_GRID = 8
-_N_ROUNDS = 16
+# z = log(1 - m) + 2u is scanned on this many points over v = K - u in (-1, _V_MAX], then
+# refined by multisection rounds (15^13 = 2e15: the bracket ends ~4e-14 wide before regula falsi).
+_N_GRID = 16
+_N_ROUNDS = 13
+_V_MAX = 40.0
 
 
 def shape_failure_reason(code) -> str:
@@ -91,24 +98,17 @@ class Shape(NamedTuple):
 
 class _Solution(NamedTuple):
     shape: Shape
-    m: jax.Array
-    sn: jax.Array
-    cn: jax.Array
-    dn: jax.Array
+    up: Upper
 
 
-def _angles(state, y, s0, w, D, omega):
-    """Shape quantities at y = log(1 - m), and the residual of the third shape equation."""
-    p = jnp.exp(y)
-    m = 1.0 - p
-    k, kp = jnp.sqrt(m), jnp.sqrt(p)
-    u = w * (1.0 - s0)
-    sn, cn, dn, _ = ellipj(u, m)
-    cd, sd = cn / dn, sn / dn
-    curv = 2.0 * k * kp * sd  # = (psi0 - Omega) / (s0 w): lower-segment curvature over w
+def _angles(state, z, s0, w, D, omega):
+    """Shape quantities at the unknown z = log(1 - m) + 2 w (1 - s0) (see
+    :mod:`jaxhair.elastica`), and the residual of the third shape equation."""
+    up = upper_segment(z, w * (1.0 - s0))
+    curv = 2.0 * up.k * up.kpsd  # = (psi0 - Omega) / (s0 w): lower-segment curvature over w
     psi0 = omega + s0 * w * curv
-    alpha = psi0 + 2.0 * jnp.arccos(jnp.clip(k * cd, -1.0, 1.0))
-    psi_tip = alpha - 2.0 * jnp.arccos(k)
+    alpha = psi0 + 2.0 * up.join
+    psi_tip = alpha - 2.0 * up.tip
     if state == "P1":
         pull = -curv / (w * D)  # cos(alpha) required by the interface direction
         target = jnp.arccos(jnp.clip(pull, -1.0, 1.0))
@@ -116,64 +116,54 @@ def _angles(state, y, s0, w, D, omega):
         in_range = pull > -1.0
     else:
         target = 0.5 * jnp.pi
-        in_range = jnp.ones_like(cd, dtype=bool)
-    # Past the elastica's inflection (cd <= 0, u >= K(m)) the contact angle would leave
+        in_range = jnp.ones_like(curv, dtype=bool)
+    # Past the elastica's inflection (v = K - u <= 0, cd(u) <= 0) the contact angle would leave
     # (0, pi): that side is unphysical and counts as positive, where the physical residual ends.
-    residual = jnp.where(cd > 0, alpha - target, 1.0)
-    return residual, (m, sn, cn, dn, alpha, psi0, psi_tip, in_range)
-
-
-def _k_max_u(dtype):
-    """Largest u = w (1 - s0) with a representable root: K(1 - 4 eps) = ln(4/sqrt(4 eps))."""
-    return math.log(4.0 / math.sqrt(4.0 * float(jnp.finfo(dtype).eps)))
+    residual = jnp.where(up.v > 0, alpha - target, 1.0)
+    return residual, (up, alpha, psi0, psi_tip, in_range)
 
 
 def _solve_shape(state, s0, w, D, omega) -> _Solution:
     dtype = jnp.result_type(s0, w, D, omega, float)
-    y_min = math.log(4.0 * float(jnp.finfo(dtype).eps))
-    grid = jnp.linspace(y_min, 0.0, _N_GRID, dtype=dtype)  # the root nearest m = 1 is physical
-    root = solve_root(lambda y: _angles(state, y, s0, w, D, omega)[0], grid, n_rounds=_N_ROUNDS)
-    _, (m, sn, cn, dn, alpha, psi0, psi_tip, in_range) = _angles(state, root.x, s0, w, D, omega)
-    saturated = w * (1.0 - s0) >= _k_max_u(dtype)
-    # A converged root has a small residual (rounding, or the resolution of m next to 1); a jump
-    # onto the unphysical side leaves one of O(0.1 - 1).
-    found = root.found & (root.residual < 1e-3) & in_range & ~saturated
-    # Within a few units of the limit 1 - m is resolved to only percent level; a missed root
-    # there is the saturation, not an absent solution.
-    saturated = saturated | (~found & (w * (1.0 - s0) > _k_max_u(dtype) - 3.0))
+    z_lo, z_hi = z_range(w * (1.0 - s0), _V_MAX)
+    t = jnp.linspace(0.0, 1.0, _N_GRID, dtype=dtype)
+    grid = z_lo + (z_hi - z_lo) * t  # the root nearest m = 1 (largest v) is physical
+    root = solve_root(lambda z: _angles(state, z, s0, w, D, omega)[0], grid, n_rounds=_N_ROUNDS)
+    return _finish_shape(state, root.x, root.found, root.residual, s0, w, D, omega)
+
+
+def _finish_shape(state, z, found, residual, s0, w, D, omega) -> _Solution:
+    """Shape, flags and reason at a root z of the shape equations (shared by the bracketed
+    solve and the Newton fast path)."""
+    _, (up, alpha, psi0, psi_tip, in_range) = _angles(state, z, s0, w, D, omega)
+    # A converged root has a small residual; a jump onto the unphysical side leaves one of
+    # O(0.1 - 1).
+    found = found & (residual < 1e-3) & in_range
     finite = jnp.isfinite(alpha) & jnp.isfinite(psi0) & jnp.isfinite(psi_tip)
-    reason = (
-        jnp.where(found | saturated, 0, SHAPE_NO_ROOT)
-        | jnp.where(saturated, SHAPE_SATURATED, 0)
-        | jnp.where(finite, 0, SHAPE_NOT_FINITE)
-    )
+    reason = jnp.where(found, 0, SHAPE_NO_ROOT) | jnp.where(finite, 0, SHAPE_NOT_FINITE)
     if state == "P1":
         # horizontal clearance Lambda_x = D - (x(1) - x(s0)), closed form as in _geometry
-        sol = _Solution(Shape(jnp.sqrt(m), alpha, psi0, psi_tip, True, 0, 0.0), m, sn, cn, dn)
+        sol = _Solution(Shape(up.k, alpha, psi0, psi_tip, True, 0, 0.0), up)
         clear = D - _upper_dx(sol, s0, w)
         # not a physical root either: the NO_ROOT bit too ("hairs overlap"), CLEARANCE says why
         blocked = SHAPE_NO_ROOT | SHAPE_CLEARANCE
-        reason = reason | jnp.where(found & ~saturated & ~(clear > 0), blocked, 0)
+        reason = reason | jnp.where(found & ~(clear > 0), blocked, 0)
     ok = reason == 0
-    # m next to 1 is quantised (steps of eps): 1 - m, which the shape depends on, is then known
-    # only to eps / (1 - m) relative; below sqrt(eps) (1.5e-8 in float64) F(s0) visibly steps
-    # (measured jumps of 1e-6 gamma L at 1 - m ~ 1e-12, benchmarks/EXTREMES.md)
-    coarse_m = (1.0 - m) < math.sqrt(float(jnp.finfo(dtype).eps))
-    reason = reason | jnp.where(ok & ((root.residual > 1e-8) | coarse_m), SHAPE_IMPRECISE, 0)
-    shape = Shape(jnp.sqrt(m), alpha, psi0, psi_tip, ok, reason, root.residual)
-    return _Solution(shape, m, sn, cn, dn)
+    reason = reason | jnp.where(ok & (residual > 1e-8), SHAPE_IMPRECISE, 0)
+    shape = Shape(up.k, alpha, psi0, psi_tip, ok, reason, residual)
+    return _Solution(shape, up)
 
 
 def _energy(sol: _Solution, s0, w, D, theta_shape):
-    """Corrected eq. freeEnergyExplicit from a shape solution. chi0 = am(K - u) is recovered as
-    atan2(sn(K - u), cn(K - u)) = atan2(cn(u), k' sn(u)), which stays accurate near pi/2."""
-    sh = sol.shape
-    chi0 = jnp.arctan2(sol.cn, jnp.sqrt(1.0 - sol.m) * sol.sn)
+    """Corrected eq. freeEnergyExplicit from a shape solution. alpha - psi_tip = 2 arccos(k) and
+    alpha - psi0 are taken from the half-angles directly (cos(2x) = 1 - 2 sin^2 x), and
+    E(k) - E(chi0|k) from :mod:`jaxhair.elastica` (no cancellation as m -> 1)."""
+    sh, up = sol.shape, sol.up
     return (
-        jnp.cos(sh.alpha - sh.psi_tip)
-        - s0 * jnp.cos(sh.alpha - sh.psi0)
+        1.0 - 2.0 * jnp.sin(up.tip) ** 2
+        - s0 * jnp.cos(2.0 * up.join)
         - (1.0 - s0) * (jnp.cos(theta_shape) + 2.0)
-        + (4.0 / w) * (ellipe(sol.m) - ellipeinc(chi0, sol.m))
+        + (4.0 / w) * up.ediff
         - D * (1.0 - jnp.sin(sh.alpha))
     )
 
@@ -243,11 +233,9 @@ class Geometry(NamedTuple):
 
 def _upper_dx(sol: _Solution, s0, w):
     """x(1) - x(s0) = int_{s0}^1 sin psi ds of the upper elastica (closed form of _geometry)."""
-    sh = sol.shape
-    kp = jnp.sqrt(1.0 - sol.m)
-    chi0 = jnp.arctan2(sol.cn, kp * sol.sn)
-    c_int = (1.0 - s0) - (2.0 / w) * (ellipe(sol.m) - ellipeinc(chi0, sol.m))
-    s_int = 2.0 * sh.k * kp * sol.sn / (sol.dn * w)
+    sh, up = sol.shape, sol.up
+    c_int = (1.0 - s0) - (2.0 / w) * up.ediff
+    s_int = 2.0 * up.k * up.kpsd / w
     return jnp.sin(sh.alpha) * c_int - jnp.cos(sh.alpha) * s_int
 
 
@@ -263,10 +251,8 @@ def _geometry(sol: _Solution, s0, w, omega):
     mid = omega + 0.5 * dpsi  # sinc-type limits for a nearly straight lower segment
     x_s0 = jnp.where(small, s0 * jnp.sin(mid), s0 * (jnp.cos(omega) - jnp.cos(sh.psi0)) / safe)
     z_s0 = jnp.where(small, s0 * jnp.cos(mid), s0 * (jnp.sin(sh.psi0) - jnp.sin(omega)) / safe)
-    kp = jnp.sqrt(1.0 - sol.m)
-    chi0 = jnp.arctan2(sol.cn, kp * sol.sn)
-    c_int = (1.0 - s0) - (2.0 / w) * (ellipe(sol.m) - ellipeinc(chi0, sol.m))
-    s_int = 2.0 * sh.k * kp * sol.sn / (sol.dn * w)
+    c_int = (1.0 - s0) - (2.0 / w) * sol.up.ediff
+    s_int = 2.0 * sol.up.k * sol.up.kpsd / w
     ca, sa = jnp.cos(sh.alpha), jnp.sin(sh.alpha)
     return Geometry(x_s0, z_s0, x_s0 + sa * c_int - ca * s_int, z_s0 + ca * c_int + sa * s_int)
 
@@ -367,6 +353,10 @@ class Equilibria(NamedTuple):
         suspended_metastable: the F end (s0 = 1) is a one-sided minimum, theta > theta_eq(1).
         touching: the hairs overlap, outside the model (P2: the facing tips meet, 2 x_tip >= D;
             P1: the tip reaches the next hair, x_tip >= D). Such slots are not ``valid``.
+        complete: whether the list is known to hold every equilibrium the scan can see (False
+            where more roots were found than slots, or a root or scan point could not be
+            computed; see ``reason``).
+        reason: 0 if complete, else bit flags (see :func:`equilibria_failure_reason`).
     """
 
     s0: jax.Array
@@ -380,6 +370,29 @@ class Equilibria(NamedTuple):
     valid: jax.Array
     suspended_metastable: jax.Array
     touching: jax.Array
+    complete: jax.Array
+    reason: jax.Array
+
+
+# Why an equilibria list may be incomplete (bit flags, combined with |).
+EQ_COMPLETE = 0
+EQ_TOO_MANY_ROOTS = 1  # more sign changes of theta_eq - theta than max_roots slots
+EQ_SHAPE_FAILED = 2  # the shape solve failed at a scan point for a non-geometric reason
+EQ_ROOT_FAILED = 4  # a sign change whose refined root has no computable shape
+
+_EQ_REASONS = {
+    EQ_TOO_MANY_ROOTS: "more equilibria than max_roots slots",
+    EQ_SHAPE_FAILED: "the shape could not be computed at a scan point (non-finite values)",
+    EQ_ROOT_FAILED: "an equilibrium was bracketed but its shape could not be computed",
+}
+
+
+def equilibria_failure_reason(code) -> str:
+    """Readable text for an :class:`Equilibria` ``reason`` code (host side)."""
+    code = int(code)
+    if code == EQ_COMPLETE:
+        return "complete"
+    return "; ".join(text for bit, text in _EQ_REASONS.items() if code & bit)
 
 
 @partial(jax.jit, static_argnums=0, static_argnames=("n_scan", "max_roots"))
@@ -396,11 +409,15 @@ def equilibria(scene: Scene, params: HairParams, *, n_scan: int = 64, max_roots:
     state = scene.state
 
     def one(th, th_pin, w_, D_, om):
-        def teq(s0):
+        def teq_reason(s0):
             sh = _solve_shape(state, s0, w_, D_, om).shape
-            return jnp.where(sh.ok, jnp.pi - sh.alpha + sh.psi0, jnp.nan)
+            return jnp.where(sh.ok, jnp.pi - sh.alpha + sh.psi0, jnp.nan), sh.reason
 
-        values = jax.vmap(teq)(grid) - th
+        def teq(s0):
+            return teq_reason(s0)[0]
+
+        values, node_reason = jax.vmap(teq_reason)(grid)
+        values = values - th
         # A zero counts as positive, so a root on a grid node is found once, not twice.
         change = ((values[1:] < 0) != (values[:-1] < 0)) & jnp.isfinite(values[1:] + values[:-1])
         order = jnp.argsort(~change, stable=True)[:max_roots]
@@ -424,9 +441,22 @@ def equilibria(scene: Scene, params: HairParams, *, n_scan: int = 64, max_roots:
         (energy, sh, x_tip), dteq = jax.vmap(with_slope)(s0)
         touching = (2.0 * x_tip >= D_) if state == "P2" else (x_tip >= D_)
         # s0 = 1 is the F state and s0 = 0 the C/U limit, reported separately, not as P states.
-        valid = change[order] & sh.ok & (s0 > 1e-9) & (s0 < 1.0 - 1e-9)
+        interior = change[order] & (s0 > 1e-9) & (s0 < 1.0 - 1e-9)
+        valid = interior & sh.ok
         touching = valid & touching
         valid = valid & ~touching
+        # Completeness: NO_ROOT / CLEARANCE are geometry (no P state there), anything else at a
+        # scan point or a bracketed root means an equilibrium may be missing.
+        geometric = SHAPE_NO_ROOT | SHAPE_CLEARANCE | SHAPE_IMPRECISE
+        reason = (
+            jnp.where(jnp.sum(change) > max_roots, EQ_TOO_MANY_ROOTS, 0)
+            | jnp.where(jnp.any((node_reason & ~geometric) != 0), EQ_SHAPE_FAILED, 0)
+            | jnp.where(
+                jnp.any(interior & ~sh.ok & ((sh.reason & SHAPE_CLEARANCE) == 0)),
+                EQ_ROOT_FAILED,
+                0,
+            )
+        )
         nan = jnp.nan
         return Equilibria(
             s0=jnp.where(valid, s0, nan),
@@ -441,6 +471,8 @@ def equilibria(scene: Scene, params: HairParams, *, n_scan: int = 64, max_roots:
             # theta_eq(1) = pi/2 + Omega exactly (straight hair, alpha = pi/2).
             suspended_metastable=th > 0.5 * jnp.pi + om,
             touching=touching,
+            complete=reason == EQ_COMPLETE,
+            reason=reason,
         )
 
     return _map(one, theta_shape, theta_pin, w, D, omega)

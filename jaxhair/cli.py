@@ -156,6 +156,10 @@ def cmd_point(args):
         )
     out = {
         "analytic": rows,
+        # false (with the reason) where an equilibrium could not be computed: never a silently
+        # shorter list
+        "analytic_complete": bool(eq.complete),
+        "analytic_reason": analytic.equilibria_failure_reason(eq.reason),
         "suspended_metastable": bool(eq.suspended_metastable),
         "discrete": _discrete_point(scene, p, eq, args.n),
     }
@@ -225,6 +229,10 @@ def cmd_phase(args):
         alpha=0.9,
     )
     plot_phase_boundaries(ax, curves)
+    if "complete" in verdict and not np.all(verdict["complete"]):  # shape not computable there
+        tt, ww = np.meshgrid(theta_deg, w)
+        bad = ~np.asarray(verdict["complete"], bool)
+        ax.plot(tt[bad], ww[bad], "x", color="k", ms=4, label="analytic incomplete")
     title = f"{args.state} metastability (blue: {args.state}, red: F, purple: both)"
     data = {"theta_deg": theta_deg, "w": w, **verdict, "curves": curves["curves"]}
     params = {k: getattr(args, k) for k in ("state", "D", "omega", "three_d", "a_over_dy")}

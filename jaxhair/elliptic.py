@@ -80,6 +80,7 @@ __all__ = [
     "ellipj",
     "ellipk",
     "ellipkinc",
+    "sncndn_complementary",
 ]
 
 # Carlson duplication steps. Each step shrinks the relative spread of the arguments by 4
@@ -664,12 +665,28 @@ def _sncndn_core(t, m):
     that recursion were used throughout). The argument is scaled by the product of the same
     rounded (1 + k_n), which keeps the chain self-consistent.
     """
-    k, kp = jnp.sqrt(m), jnp.sqrt(1 - m)
+    return sncndn_complementary(t, jnp.sqrt(m), jnp.sqrt(1 - m), _N_LANDEN)
+
+
+def sncndn_complementary(t, k, kp, n_levels: int = _N_LANDEN):
+    """sn, cn, dn of t for |t| <~ K/2 from the modulus ``k`` and the complementary modulus
+    ``kp = sqrt(1 - m)`` given separately (see :func:`_sncndn_core` for the algorithm).
+
+    Only ``kp`` enters the descending chain (``k`` is used where ``k' > 1/3``), so a ``kp``
+    known to full relative accuracy -- even where ``m = 1 - kp^2`` rounds to 1 -- gives sn, cn,
+    dn to full relative accuracy. ``n_levels`` must bring the bottom parameter below eps:
+    8 levels suffice down to ``kp = 1e-8``, 10 down to ``kp = 1e-17`` (float64).
+    Differentiable by automatic differentiation (plain arithmetic, fixed loop).
+    """
     levels = []
     scale = jnp.ones_like(t)
-    for _ in range(_N_LANDEN):
+    tiny_k = 16.0 * math.sqrt(float(jnp.finfo(jnp.result_type(t, kp)).tiny))
+    for _ in range(n_levels):
         omk = 2 * kp / (1 + kp)
         k = jnp.where(omk <= 0.5, 1 - omk, (k / (1 + kp)) ** 2)
+        # k squares at every level: flush it to 0 before it reaches the subnormal range, where
+        # CPU arithmetic is ~100x slower (a k this small no longer changes sn, cn, dn)
+        k = jnp.where(k < tiny_k, 0.0, k)
         kp = 2 * jnp.sqrt(kp) / (1 + kp)
         levels.append((k, omk))
         scale = scale * (1 + k)

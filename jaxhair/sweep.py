@@ -45,6 +45,8 @@ class AnalyticVerdict(NamedTuple):
         energy: its free energy F(s0) [gamma L], NaN if none.
         suspended_metastable: F (s0 = 1) is a one-sided minimum, theta_shape > pi/2 + Omega.
         n_equilibria: number of interior equilibria (stable or not) found on the s0 grid.
+        complete: False where the exact shape could not be computed at some s0 of the grid for
+            a non-geometric reason (an equilibrium may then be missing from the verdict).
     """
 
     partial_metastable: jax.Array
@@ -52,6 +54,7 @@ class AnalyticVerdict(NamedTuple):
     energy: jax.Array
     suspended_metastable: jax.Array
     n_equilibria: jax.Array
+    complete: jax.Array
 
 
 def _row_profile(scene, w, D, omega, s0):
@@ -61,10 +64,12 @@ def _row_profile(scene, w, D, omega, s0):
     sh = analytic.shape_fixed_s0(sc, p, s0)
     teq = jnp.where(sh.ok, jnp.pi - sh.alpha + sh.psi0, jnp.nan)
     f0 = analytic.free_energy(sc, HairParams(jnp.pi / 2, w, D, omega), s0)  # cos(pi/2) = 0
-    return teq, sh.alpha - sh.psi_tip, f0
+    geometric = analytic.SHAPE_NO_ROOT | analytic.SHAPE_CLEARANCE | analytic.SHAPE_IMPRECISE
+    complete = ~jnp.any((sh.reason & ~geometric) != 0)
+    return teq, sh.alpha - sh.psi_tip, f0, complete
 
 
-def _point_verdict(teq, beta, f0, s0, theta_shape, theta_pin, omega):
+def _point_verdict(teq, beta, f0, s0, theta_shape, theta_pin, omega, complete=True):
     v = teq - theta_shape
     up = (v[:-1] < 0) & (v[1:] >= 0)  # upward crossing: d theta_eq/d s0 > 0, stable
     crossing = ((v[:-1] < 0) != (v[1:] < 0)) & jnp.isfinite(v[:-1] + v[1:])
@@ -86,6 +91,7 @@ def _point_verdict(teq, beta, f0, s0, theta_shape, theta_pin, omega):
         energy=jnp.where(found, energy[best], jnp.nan),
         suspended_metastable=theta_shape > 0.5 * jnp.pi + omega,
         n_equilibria=jnp.sum(crossing & interior),
+        complete=jnp.asarray(complete) & jnp.ones_like(found),
     )
 
 
@@ -103,9 +109,9 @@ def analytic_verdict_grid(scene: Scene, params: HairParams, *, n_s0: int = 257) 
     s0 = jnp.linspace(0.0, 1.0, n_s0, dtype=w.dtype)
 
     def row(w_, D_, om_, a_):
-        teq, beta, f0 = _row_profile(scene, w_, D_, om_, s0)
+        teq, beta, f0, complete = _row_profile(scene, w_, D_, om_, s0)
         th_shape, th_pin = wetting_angles(scene, HairParams(theta, w_, D_, om_, a_))
-        return jax.vmap(lambda ts, tp: _point_verdict(teq, beta, f0, s0, ts, tp, om_))(
+        return jax.vmap(lambda ts, tp: _point_verdict(teq, beta, f0, s0, ts, tp, om_, complete))(
             th_shape, th_pin
         )
 

@@ -266,16 +266,16 @@ def test_doublet_boundaries():
 
 
 def test_failures_are_flagged_not_nan():
-    """No physical root (hairs too close for P1 at s0 = 0) and a saturated elliptic parameter
-    (w (1 - s0) beyond K(1 - 4 eps)) come back as flags with readable reasons."""
+    """No physical root (hairs too close for P1 at s0 = 0) comes back as a flag with a readable
+    reason; w (1 - s0) = 50, once beyond float64's m (issue 14), is now solved (finite F)."""
     scene = jh.Scene("P1")
     sh = jh.shape_fixed_s0(scene, jh.HairParams(theta=1.0, w=2.0, D=0.2), 0.0)
     assert not bool(sh.ok) and int(sh.reason) & an.SHAPE_NO_ROOT
+    assert "no physical root" in jh.shape_failure_reason(sh.reason)
     sh = jh.shape_fixed_s0(scene, jh.HairParams(theta=1.0, w=50.0, D=2.0), 0.0)
-    assert not bool(sh.ok) and int(sh.reason) & an.SHAPE_SATURATED
-    assert "rounding" in jh.shape_failure_reason(sh.reason)
+    assert bool(sh.ok) and int(sh.reason) == 0
     assert jh.shape_failure_reason(0) == "ok"
-    assert np.isnan(float(jh.free_energy(scene, jh.HairParams(1.0, 50.0, 2.0), 0.0)))
+    assert np.isfinite(float(jh.free_energy(scene, jh.HairParams(1.0, 50.0, 2.0), 0.0)))
 
 
 def test_state_energies():

@@ -43,10 +43,9 @@ def test_extreme_grid_is_finite_or_flagged(state):
     assert np.all(reason[~ok] & (an.SHAPE_NO_ROOT | an.SHAPE_SATURATED))
     for code in np.unique(reason[~ok]):
         assert jh.shape_failure_reason(code) not in ("", "ok")
-    # Saturation happens exactly where w (1 - s0) passes K(1 - 4 eps) or close to it.
-    u = pts[:, 0] * (1 - pts[:, 3])
-    sat = (reason & an.SHAPE_SATURATED) > 0
-    assert np.all(u[sat] > 15.7) and np.all(sat[u >= 18.72])
+    # Saturation (m within rounding of 1, w (1 - s0) > 18.7 before issue 14) no longer occurs:
+    # the shape is solved in z = log(1 - m) + 2u at any w (1 - s0).
+    assert not np.any(reason & an.SHAPE_SATURATED)
 
 
 def test_critical_point_itself_is_regular():
@@ -152,10 +151,13 @@ def test_energy_next_to_m_one_is_smooth_or_flagged_imprecise():
             s0, w
         )
     )
-    m = np.asarray(sh.k) ** 2
-    assert np.all(~clean[np.asarray(sh.ok) & (1.0 - m < np.sqrt(np.finfo(float).eps))])
+    # Since issue 14, 1 - m is resolved to full relative accuracy (jaxhair.elastica): every row
+    # is ok and clean, and F is smooth to 1e-9 also where 1 - m ~ 1e-14 (F once stepped there).
+    # (w = 16 with 1 - m ~ 1e-14 asks for s0 < 0: outside the hair, excluded.)
+    inside = np.asarray(s0) >= 0
+    assert np.all(clean[inside])
     both = clean & np.isfinite(Fp) & np.isfinite(Fm)
-    assert both.sum() >= 3  # the three rows with 1 - m of 7e-7 .. 9e-6
+    assert both[inside].all()
     dev = np.maximum(np.abs(Fp - F - 1e-6 * g), np.abs(Fm - F + 1e-6 * g))
     assert np.all(dev[both] < 1e-9), dev[both]
 
