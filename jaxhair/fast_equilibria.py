@@ -46,7 +46,7 @@ __all__ = ["FastEquilibria", "equilibria_fast", "equilibria_newton"]
 # of random points with w up to 100, 3 only 67%), and joint Newton steps per root.
 _N_CORRECT = 6
 _N_POLISH = 6
-# extra continuation nodes next to s0 = 1 (see _one_point)
+# extra continuation nodes next to s0 = 1 (see _scan_point)
 _N_EXTRA = 12
 # residual [rad] below which a Newton solution counts as converged (the bracketed solver's own
 # imprecision threshold)
