@@ -16,14 +16,18 @@ from jaxhair import (
     design,
     discrete,
     dynamics,
+    elastica,
     elliptic,
     extrapolate,
+    fast_equilibria,
     implicit,
     laplace,
     minimise,
     precision,
     pressure,
+    programs,
     results,
+    runtime,
     stability,
     suspended,
     sweep,
@@ -71,6 +75,7 @@ from jaxhair.closed_forms import (
 from jaxhair.discrete import Mesh, mesh
 from jaxhair.elliptic import ellipe, ellipeinc, ellipj, ellipk, ellipkinc
 from jaxhair.extrapolate import ExtrapolatedResult
+from jaxhair.fast_equilibria import equilibria_fast
 from jaxhair.implicit import ImplicitSolution, implicit_y, minimise_differentiable
 from jaxhair.minimise import MinimiseResult, SolverOptions, default_options, failure_reason
 from jaxhair.params import HairParams, Scene, make_params
@@ -127,9 +132,12 @@ __all__ = [
     "ellipj",
     "ellipk",
     "ellipkinc",
+    "elastica",
     "elliptic",
     "equilibria",
+    "equilibria_fast",
     "extrapolate",
+    "fast_equilibria",
     "failure_reason",
     "fold_curve",
     "free_energy",
@@ -146,9 +154,11 @@ __all__ = [
     "minimise_differentiable",
     "outcome",
     "precision",
+    "programs",
     "pressure",
     "psi_profile",
     "results",
+    "runtime",
     "rigid_inclined_s0",
     "shape_failure_reason",
     "shape_fixed_s0",

@@ -266,6 +266,10 @@ def cmd_point(args):
         found = _discrete_point(scene, p, eq, args.n)
         out = {
             "analytic": rows,
+            # false (with the reason) where an equilibrium could not be computed: never a
+            # silently shorter list
+            "analytic_complete": bool(eq.complete),
+            "analytic_reason": analytic.equilibria_failure_reason(eq.reason),
             "suspended_metastable": bool(eq.suspended_metastable),
             "discrete": found,
             "outcome": found["outcome"],
@@ -342,6 +346,10 @@ def cmd_phase(args):
         alpha=0.9,
     )
     plot_phase_boundaries(ax, curves)
+    if "complete" in verdict and not np.all(verdict["complete"]):  # shape not computable there
+        tt, ww = np.meshgrid(theta_deg, w)
+        bad = ~np.asarray(verdict["complete"], bool)
+        ax.plot(tt[bad], ww[bad], "x", color="k", ms=4, label="analytic incomplete")
     title = f"{args.state} metastability (blue: {args.state}, red: F, purple: both)"
     if args.pressure != 0.0:
         title += f"\nmap at P = 0; F->P line at P = {args.pressure:g}"

@@ -76,15 +76,20 @@ class RESULTS:
     near_fold = 131072
     not_stationary = 262144
     saddle = 524288
+    # completeness of the analytic equilibria (Equilibria.reason)
+    eq_too_many_roots = 1048576
+    eq_shape_failed = 2097152
+    eq_root_failed = 4194304
 
 
 _MESSAGES = {
     RESULTS.successful: "ok",
     RESULTS.shape_no_root: "no physical root of the shape equations (hairs overlap or D too small)",
-    RESULTS.shape_saturated: "elliptic parameter m within rounding of 1 (w (1 - s0) too large)",
+    RESULTS.shape_saturated: "elliptic parameter m within rounding of 1 (no longer raised: the "
+    "shape is solved in log(1 - m) + 2u)",
     RESULTS.nonfinite: "non-finite value in the energy, gradient, Hessian or shape solution "
     "(invalid parameters or starting point?)",
-    RESULTS.shape_imprecise: "imprecise: shape equations hold only to Shape.residual (m next to 1)",
+    RESULTS.shape_imprecise: "imprecise: shape equations hold only to Shape.residual",
     RESULTS.shape_clearance: "P1 tip at or beyond the next hair (D - int_s0^1 sin psi ds <= 0)",
     RESULTS.max_iter: "iteration or evaluation budget exhausted before the gradient-norm target",
     RESULTS.linesearch: "line search failed to decrease the energy, even from steepest descent",
@@ -108,6 +113,10 @@ _MESSAGES = {
     "solution (derivatives NaN)",
     RESULTS.saddle: "a saddle, not a minimum (smallest Hessian eigenvalue < 0); derivatives "
     "are those of the stationary point",
+    RESULTS.eq_too_many_roots: "more equilibria than max_roots slots",
+    RESULTS.eq_shape_failed: "the shape could not be computed at a scan point (non-finite "
+    "values)",
+    RESULTS.eq_root_failed: "an equilibrium was bracketed but its shape could not be computed",
 }
 
 _NAMES = {v: k for k, v in vars(RESULTS).items() if not k.startswith("_")}
@@ -118,6 +127,9 @@ PRECEDENCE = (
     RESULTS.shape_saturated,
     RESULTS.shape_clearance,
     RESULTS.hairs_touch,
+    RESULTS.eq_shape_failed,
+    RESULTS.eq_root_failed,
+    RESULTS.eq_too_many_roots,
     RESULTS.not_converged,
     RESULTS.max_iter,
     RESULTS.linesearch,

@@ -37,6 +37,8 @@ class AnalyticVerdict(NamedTuple):
             the scene's interior state (P1, P1+, P1- by the sign of omega, or P2) where it is
             metastable, else F where F is, else C for P1 (no pinned stable singlet: the
             interface falls to the substrate); ``none`` for P2 (U or C: not decided here).
+        complete: False where the exact shape could not be computed at some s0 of the grid for
+            a non-geometric reason (an equilibrium may then be missing from the verdict).
     """
 
     partial_metastable: jax.Array
@@ -45,6 +47,7 @@ class AnalyticVerdict(NamedTuple):
     suspended_metastable: jax.Array
     n_equilibria: jax.Array
     outcome: jax.Array
+    complete: jax.Array
 
 
 def _row_profile(scene, w, D, omega, s0):
@@ -54,10 +57,15 @@ def _row_profile(scene, w, D, omega, s0):
     sh = analytic.shape_fixed_s0(sc, p, s0)
     teq = jnp.where(sh.ok, analytic.shape_theta_eq(sh), jnp.nan)
     f0 = analytic.free_energy(sc, HairParams(jnp.pi / 2, w, D, omega), s0)  # cos(pi/2) = 0
-    return teq, sh.alpha - sh.psi_tip, f0
+    # geometric failures (no physical shape there) are answers; any other failure may hide one
+    geometric = analytic.SHAPE_NO_ROOT | analytic.SHAPE_CLEARANCE | analytic.SHAPE_IMPRECISE
+    complete = ~jnp.any((sh.reason & ~geometric) != 0)
+    return teq, sh.alpha - sh.psi_tip, f0, complete
 
 
-def _point_verdict(teq, beta, f0, s0, theta_shape, theta_pin, omega, interior_state, fallback):
+def _point_verdict(
+    teq, beta, f0, s0, theta_shape, theta_pin, omega, interior_state, fallback, complete
+):
     v = teq - theta_shape
     up = (v[:-1] < 0) & (v[1:] >= 0)  # upward crossing: d theta_eq/d s0 > 0, stable
     crossing = ((v[:-1] < 0) != (v[1:] < 0)) & jnp.isfinite(v[:-1] + v[1:])
@@ -83,6 +91,7 @@ def _point_verdict(teq, beta, f0, s0, theta_shape, theta_pin, omega, interior_st
         outcome=jnp.where(found, interior_state, jnp.where(suspended, STATES.F, fallback)).astype(
             jnp.int32
         ),
+        complete=jnp.asarray(complete) & jnp.ones_like(found),
     )
 
 
@@ -102,7 +111,7 @@ def analytic_verdict_grid(scene: Scene, params: HairParams, *, n_s0: int = 257) 
     fallback = STATES.none if scene.state == "P2" else STATES.C
 
     def row(w_, D_, om_, a_):
-        teq, beta, f0 = _row_profile(scene, w_, D_, om_, s0)
+        teq, beta, f0, complete = _row_profile(scene, w_, D_, om_, s0)
         th_shape, th_pin = wetting_angles(scene, HairParams(theta, w_, D_, om_, a_))
         if scene.state == "P2":
             inside = STATES.P2
@@ -114,7 +123,7 @@ def analytic_verdict_grid(scene: Scene, params: HairParams, *, n_s0: int = 257) 
             inside = STATES.P1
 
         def point(ts, tp):
-            return _point_verdict(teq, beta, f0, s0, ts, tp, om_, inside, fallback)
+            return _point_verdict(teq, beta, f0, s0, ts, tp, om_, inside, fallback, complete)
 
         return jax.vmap(point)(th_shape, th_pin)
 

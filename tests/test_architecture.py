@@ -27,11 +27,14 @@ LAYERS = {
     "roots": 1,
     "programs": 1,
     "pressure": 1,  # arc and polygon geometry under a Laplace pressure (no jaxhair imports)
-    # 2: closed forms of the paper
+    # 2: closed forms of the paper; the upper elastica segment near m = 1
     "closed_forms": 2,
+    "elastica": 2,
     "laplace": 2,  # exact F state under pressure (elliptic functions, roots)
     # 3: the exact core
     "analytic": 3,
+    # its Newton fast path
+    "fast_equilibria": 4,
     # 4: curves and verdicts from the exact core; the discrete model
     "boundaries": 4,
     "verdicts": 4,
