@@ -35,7 +35,6 @@ import numpy as np
 from jaxhair import results
 from jaxhair.batching import vectorize
 from jaxhair.elastica import Upper, upper_segment, z_range
-from jaxhair.elliptic import ellipj
 from jaxhair.params import (
     HairParams,
     Scene,
@@ -132,6 +131,7 @@ class Shape(NamedTuple):
     ok: jax.Array
     reason: jax.Array
     residual: jax.Array
+    log_m1: jax.Array = None
 
 
 class _Solution(NamedTuple):
@@ -174,6 +174,7 @@ def _finish_shape(state, z, found, residual, s0, w, D, omega) -> _Solution:
     """Shape, flags and reason at a root z of the shape equations (shared by the bracketed
     solve and the Newton fast path)."""
     _, (up, alpha, psi0, psi_tip, in_range) = _angles(state, z, s0, w, D, omega)
+    log_m1 = z - 2.0 * w * (1.0 - s0)  # log(1 - m), kept so that m next to 1 stays resolved
     # A converged root has a small residual; a jump onto the unphysical side leaves one of
     # O(0.1 - 1).
     found = found & (residual < 1e-3) & in_range
@@ -181,14 +182,14 @@ def _finish_shape(state, z, found, residual, s0, w, D, omega) -> _Solution:
     reason = jnp.where(found, 0, SHAPE_NO_ROOT) | jnp.where(finite, 0, SHAPE_NOT_FINITE)
     if state == "P1":
         # horizontal clearance Lambda_x = D - (x(1) - x(s0)), closed form as in _geometry
-        sol = _Solution(Shape(up.k, alpha, psi0, psi_tip, True, 0, 0.0), up)
+        sol = _Solution(Shape(up.k, alpha, psi0, psi_tip, True, 0, 0.0, log_m1), up)
         clear = D - _upper_dx(sol, s0, w)
         # not a physical root either: the NO_ROOT bit too ("hairs overlap"), CLEARANCE says why
         blocked = SHAPE_NO_ROOT | SHAPE_CLEARANCE
         reason = reason | jnp.where(found & ~(clear > 0), blocked, 0)
     ok = reason == 0
     reason = reason | jnp.where(ok & (residual > 1e-8), SHAPE_IMPRECISE, 0)
-    shape = Shape(up.k, alpha, psi0, psi_tip, ok, reason, residual)
+    shape = Shape(up.k, alpha, psi0, psi_tip, ok, reason, residual, log_m1)
     return _Solution(shape, up)
 
 
@@ -207,10 +208,13 @@ def _energy(sol: _Solution, s0, w, D, theta_shape):
 
 
 def _from_shape(shape: Shape, s0, w) -> _Solution:
-    """The elliptic functions of a (possibly batched) shape at u = w (1 - s0), m = k^2."""
-    m = shape.k**2
-    sn, cn, dn, _ = ellipj(w * (1.0 - s0), m)
-    return _Solution(shape, m, sn, cn, dn)
+    """The upper-segment functions of a (possibly batched) shape at u = w (1 - s0), from its
+    ``log_m1`` (accurate as m -> 1), or from m = k^2 where the shape does not carry it or
+    failed."""
+    u = w * (1.0 - s0)
+    from_k = jnp.log1p(-jnp.minimum(shape.k**2, 1.0))
+    log_m1 = from_k if shape.log_m1 is None else jnp.where(shape.ok, shape.log_m1, from_k)
+    return _Solution(shape, upper_segment(log_m1 + 2.0 * u, u))
 
 
 def shape_energy(shape: Shape, s0, w, D, theta_shape):
@@ -372,16 +376,18 @@ def psi_profile(scene: Scene, params: HairParams, s0, s):
     of ``s`` is the profile; the other inputs must be scalars or broadcast with ``s[..., 0]``).
 
     Lower segment: psi = Omega + (psi0 - Omega) s/s0 (constant curvature). Upper segment:
-    cos((alpha - psi(s))/2) = k cd(w (1 - s) | k^2) (paper eq. rodform).
+    cos((alpha - psi(s))/2) = k cd(w (1 - s) | k^2) (paper eq. rodform), evaluated with the
+    shape's log(1 - m) by :mod:`jaxhair.elastica`, so floppy hairs (m next to 1) are drawn
+    accurately too.
     """
     sh = shape_fixed_s0(scene, params, s0)
     omega = root_angle(scene, params)
     s = jnp.asarray(s, float)
     ex = lambda a: jnp.asarray(a)[..., None]  # noqa: E731 - broadcast against the profile axis
-    k, alpha, psi0 = ex(sh.k), ex(sh.alpha), ex(sh.psi0)
+    alpha, psi0, log_m1 = ex(sh.alpha), ex(sh.psi0), ex(sh.log_m1)
     s0_, w_, om_ = ex(s0), ex(params.w), ex(omega)
-    sn, cn, dn, _ = ellipj(w_ * (1.0 - s), k**2)
-    upper = alpha - 2.0 * jnp.arccos(jnp.clip(k * cn / dn, -1.0, 1.0))
+    u_s = w_ * jnp.clip(1.0 - s, 0.0, None)  # the upper formula is used only for s > s0
+    upper = alpha - 2.0 * upper_segment(log_m1 + 2.0 * u_s, u_s).join
     lower = om_ + (psi0 - om_) * s / jnp.where(s0_ > 0, s0_, 1.0)
     return jnp.where(s <= s0_, lower, upper)
 

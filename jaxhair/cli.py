@@ -141,29 +141,48 @@ def _discrete_point(scene, p, eq, n_segments):
     """
     import dataclasses
 
+    import jax
+    import jax.numpy as jnp
     import numpy as np
 
-    from jaxhair import discrete, minimise, stability
+    from jaxhair import discrete, minimise, programs, stability
+    from jaxhair.params import HairParams
 
     # under pressure the dry lower part carries the load (psi not linear there): split evenly
     n_lower = n_segments // 2 if scene.pressure else 1
     mesh = discrete.mesh(n_segments, n_lower=n_lower)
     stable = np.asarray(eq.valid & eq.stable)
-    s0_start = 0.5
+    s0_start, use_exact = 0.5, False
     if stable.any():
         energy = np.where(stable, np.asarray(eq.energy), np.inf)
         energy = np.where(np.asarray(eq.pinned), energy, energy + 1e6)  # pinned ones first
-        s0_start = float(np.asarray(eq.s0)[int(np.argmin(energy))])
-        y0 = stability.exact_start(scene, p, mesh, s0_start)
-    else:
-        y0 = discrete.initial_guess(scene, p, mesh, s0_start)
+        s0_start, use_exact = float(np.asarray(eq.s0)[int(np.argmin(energy))]), True
     options = dataclasses.replace(minimise.default_options(), hessian_check="none")
-    res = minimise.minimise(scene, p, mesh, y0, options=options)
-    cl = stability.classify(scene, p, mesh, res)
-    ob = discrete.observables(y=res.y, scene=scene, params=p, mesh=mesh)
+    with_pressure = p.pressure is not None
+
+    def program(theta, w, D, omega, a_over_dy, pressure, s0, exact):
+        """Start, minimise, classify at one point: one stored program (jaxhair.programs)."""
+        q = HairParams(theta, w, D, omega, a_over_dy, pressure if with_pressure else None)
+        y0 = jnp.where(
+            exact,
+            stability.exact_start(scene, q, mesh, s0),
+            discrete.initial_guess(scene, q, mesh, s0),
+        )
+        batch = jax.tree.map(lambda x: x[None], q)
+        res = minimise.minimise_batch(scene, batch, mesh, y0[None], options=options)
+        cl = stability.classify(scene, batch, mesh, res)
+        ob = discrete.observables(y=res.y[0], scene=scene, params=q, mesh=mesh)
+        return {**jax.tree.map(lambda x: x[0], cl._asdict()), "psi_tip": ob.psi_tip}
+
+    zero = jnp.zeros(())
+    args = (p.theta, p.w, p.D, p.omega, p.a_over_dy, p.pressure if with_pressure else zero)
+    args = (*args, jnp.asarray(s0_start), jnp.asarray(use_exact))
+    key = f"cli.point.discrete/{scene!r}/{mesh!r}/{options!r}/{with_pressure}"
+    out = programs.run_stored(key, program, *args)
+    cl = stability.Classification(**{k: out[k] for k in stability.Classification._fields})
     return {
         "state": stability.state_name(cl.state),
-        "psi_tip_deg": _num(ob.psi_tip / DEG),
+        "psi_tip_deg": _num(out["psi_tip"] / DEG),
         "s0": _num(cl.s0),
         "energy": _num(cl.energy),
         "min_eigenvalue": _num(cl.min_eigenvalue),
@@ -216,6 +235,20 @@ def _f_point(args, p, n_segments):
     }
 
 
+def _stored_equilibria(scene, p):
+    """``analytic.equilibria`` at one point as a stored program (jaxhair.programs): a later
+    ``jaxhair point`` neither traces nor compiles it again (the pressure plays no part in it)."""
+    from jaxhair import analytic, programs
+    from jaxhair.params import HairParams
+
+    def program(theta, w, D, omega, a_over_dy):
+        return analytic.equilibria(scene, HairParams(theta, w, D, omega, a_over_dy))._asdict()
+
+    args = (p.theta, p.w, p.D, p.omega, p.a_over_dy)
+    out = programs.run_stored(f"cli.point.equilibria/{scene!r}", program, *args)
+    return analytic.Equilibria(**out)
+
+
 def cmd_point(args):
     import jax.numpy as jnp
     import numpy as np
@@ -237,7 +270,7 @@ def cmd_point(args):
         print(json.dumps(out) if args.json else json.dumps(out, indent=2))
         return
     scene = Scene(args.state, tilted=args.omega != 0.0, three_d=args.three_d)
-    eq = analytic.equilibria(scene, p)
+    eq = _stored_equilibria(scene, p)
     rows = []
     for i in np.flatnonzero(np.asarray(eq.valid)):
         rows.append(

@@ -122,3 +122,29 @@ def test_equilibria_flags_too_many_roots():
     assert not bool(eq.complete)
     assert int(eq.reason) & an.EQ_TOO_MANY_ROOTS
     assert "max_roots" in an.equilibria_failure_reason(eq.reason)
+
+
+def test_profile_of_a_floppy_hair_is_the_exact_elastica():
+    """psi_profile (drawing, exact starting shapes) uses the shape's log(1 - m): at w = 50 and
+    200 it satisfies the elastica's first integral psi'^2/2 = w^2 [cos(alpha - psi_tip) -
+    cos(alpha - psi)] and reaches psi_tip at the tip; at w = 1.5 it equals the k cd(u|k^2)
+    formula of paper eq. rodform. Tolerances: central differences with h = 1e-6 leave ~1e-9
+    relative in psi'^2 (measured 2e-11 at w = 1.5, 2e-16 at w = 50)."""
+    sc = jh.Scene("P1")
+    for w, s0 in ((1.5, 0.3), (50.0, 0.0106719788), (200.0, 0.0026304939)):
+        p = jh.HairParams(theta=jnp.asarray(2.0), w=jnp.asarray(w), D=jnp.asarray(2.0))
+        sh = an.shape_fixed_s0(sc, p, s0)
+        s = jnp.linspace(s0 + 1e-9, 1.0, 9)
+
+        def psi(x, p=p, s0=s0):
+            return an.psi_profile(sc, p, s0, x)
+
+        h = 1e-6
+        d = (psi(s[1:-1] + h) - psi(s[1:-1] - h)) / (2 * h)
+        first = w**2 * (jnp.cos(sh.alpha - sh.psi_tip) - jnp.cos(sh.alpha - psi(s[1:-1])))
+        assert float(jnp.max(jnp.abs(d**2 / 2 - first))) / w**2 < 1e-8, w
+        assert abs(float(psi(s)[-1] - sh.psi_tip)) < 1e-12
+        if w < 2:
+            sn, cn, dn, _ = jh.ellipj(w * (1 - s), sh.k**2)
+            old = sh.alpha - 2 * jnp.arccos(jnp.clip(sh.k * cn / dn, -1, 1))
+            assert float(jnp.max(jnp.abs(psi(s) - old))) < 1e-13
