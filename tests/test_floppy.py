@@ -90,21 +90,29 @@ def _stable_pinned(eq):
 
 
 def test_issue_examples_list_the_physical_equilibrium_and_match_the_minimiser():
-    """`jaxhair point --state P1 --theta 120 --w 50 --D 2` and `--state P2 --theta 100`: the
-    stable, pinned equilibrium is listed (s0 ~ 0.0107 and 0.0027), the list is complete, and the
-    discrete minimiser (free s0, N = 256 and 512, Richardson) lands on it: measured
-    |dE| = 1.6e-11 (P1) and 2.8e-11 (P2) with N = 512, 1024, 2048 (benchmarks/ANALYTIC.md); with
-    N = 256, 512 the extrapolation's own error estimate is ~1e-7, hence 1e-6 here."""
-    for state, theta in (("P1", 120.0), ("P2", 100.0)):
+    """`jaxhair point --state P1 --theta 120 --w 50 --D 2` and `--state P2 --theta 100`, and the
+    same at w = 20: the stable, pinned equilibrium is listed, the list is complete, and the
+    discrete minimiser (free s0, N = 256 and 512, Richardson) lands on it. Measured |dE| =
+    1.6e-11 (P1) and 2.8e-11 (P2) at w = 50 with N = 512, 1024, 2048 (benchmarks/ANALYTIC.md);
+    with N = 256, 512 the extrapolation's own error estimate is ~4e-6, hence 1e-6 on the
+    measured 2e-9. w = 200 needs N >= 1024 to resolve the boundary layer (width 1/w; at N = 512
+    the minimiser stops short of its gradient target, flagged): it is in
+    `benchmarks/bench_floppy.py` (|dE| = 1.4e-8 at N = 1024 with 3 levels)."""
+    for state, theta, w in (
+        ("P1", 120.0, 20.0),
+        ("P1", 120.0, 50.0),
+        ("P2", 100.0, 20.0),
+        ("P2", 100.0, 50.0),
+    ):
         scene = jh.Scene(state)
         p = jh.HairParams(
-            theta=jnp.asarray(math.radians(theta)), w=jnp.asarray(50.0), D=jnp.asarray(2.0)
+            theta=jnp.asarray(math.radians(theta)), w=jnp.asarray(w), D=jnp.asarray(2.0)
         )
         eq = an.equilibria(scene, p)
         assert bool(eq.complete) and int(eq.reason) == 0
         assert an.equilibria_failure_reason(eq.reason) == "complete"
         s0, energy = _stable_pinned(eq)
-        assert (0.005 < s0 < 0.02) if state == "P1" else (0.001 < s0 < 0.005)
+        assert 0.3 / w < s0 < 1.0 / w if state == "P1" else 0.05 / w < s0 < 0.3 / w, (state, w)
         y0 = stability.exact_start(scene, p, discrete.mesh(512), s0)
         r = extrapolate.solve(scene, p, 512, levels=2, y0=y0)
         assert bool(r.converged)
