@@ -254,6 +254,18 @@ def _bar(i, n, msg, stream):
     stream.flush()
 
 
+
+# The chain dynamics has no Laplace pressure: these fields are broadcast to the batch.
+_PARAM_FIELDS = ("theta", "w", "D", "omega", "a_over_dy")
+
+
+def _batched(params: HairParams, bsz: int) -> HairParams:
+    if params.pressure is not None:  # pytree structure, so known outside jit
+        raise ValueError("params.pressure must be None: the chain dynamics has no Laplace pressure")
+    return HairParams(
+        *(jnp.broadcast_to(jnp.asarray(getattr(params, f), float), (bsz,)) for f in _PARAM_FIELDS)
+    )
+
 def relax(
     flow: Flow,
     params: HairParams,
@@ -269,8 +281,7 @@ def relax(
     ``params`` leaves and ``contact_mobility`` are broadcast to the batch. Returns the final
     :class:`Flow` and, with ``frames=True``, the list of (t, Flow) after each output time."""
     bsz = flow.t.shape[0]
-    leaves = [jnp.broadcast_to(jnp.asarray(v, float), (bsz,)) for v in dataclasses.astuple(params)]
-    params = HairParams(*leaves)
+    params = _batched(params, bsz)
     mu = jnp.broadcast_to(jnp.asarray(contact_mobility, float), (bsz,))
     times = time_ladder() if times is None else np.asarray(times)
     out = [] if frames else None
@@ -365,8 +376,7 @@ def summary(flow: Flow, params: HairParams, seeds, opts: DynamicsOptions = Dynam
     minimum test (:func:`minimum_check`) decides ``converged`` together with the steady-state
     event."""
     bsz, m = flow.flooded.shape
-    leaves = [jnp.broadcast_to(jnp.asarray(v, float), (bsz,)) for v in dataclasses.astuple(params)]
-    pb = HairParams(*leaves)
+    pb = _batched(params, bsz)
     gcode = jax.vmap(lambda s, f: gap_labels(s, f, opts.tip_tol))(flow.state, flow.flooded)
     hcode = jax.vmap(hair_labels)(gcode)
     energies = jax.vmap(ce.energy)(flow.state, flow.flooded, pb)

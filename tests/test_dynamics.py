@@ -69,7 +69,7 @@ def test_uniform_p1_is_m_times_the_single_hair_energy(k):
     e_chain = ce.energy(st, jnp.zeros(M, bool), p)
     # discrete's scaled curvatures use sqrt(h1) = sin(zeta)/sqrt(k) = sqrt(1/N): the same q
     y = jnp.concatenate([jnp.array([math.asin(math.sqrt(k / N))]), jnp.asarray(q)])
-    e_one = discrete.energy(y, Scene("P1", tilted=True), p, discrete.Mesh(k, N - k, "exact"))
+    e_one = discrete.energy(Scene("P1", tilted=True), p, discrete.Mesh(k, N - k, "exact"), y)
     assert abs(float(e_chain) - M * float(e_one)) < 1e-12 * M
 
 
