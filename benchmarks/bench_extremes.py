@@ -238,7 +238,10 @@ def verdicts(scene, params, res, n_segments, *, margin=2e-3):
     measured 7.5e-3 rad at w = 5, N = 16, where the bound gives 1.2e-2); ``agree`` where the
     claim is confirmed. Claims: P1/P2 at s0* -- a stable, valid analytic equilibrium within 0.05
     of s0* (disagreement only if there is none and theta_eq(s0*) is off theta by more than the
-    band); F -- theta_shape > pi/2 + Omega; C/U -- theta_shape < theta_eq(0+)."""
+    band); F -- theta_shape > pi/2 + Omega; C/U -- theta_shape < theta_eq(0+). Only meshes that
+    resolve the elastic length are judged (w / N <= 1, a segment per boundary-layer width 1/w):
+    beyond it the O(h^2) bound does not apply, and the floppy-hair core now decides points such
+    as w = 50 at N = 16, where the old core's scan saturated."""
     B = np.asarray(res.state).size
     state = np.asarray(res.state).ravel()
     s0m = np.asarray(res.s0).ravel()
@@ -281,7 +284,8 @@ def verdicts(scene, params, res, n_segments, *, margin=2e-3):
             gap = teq[i, 0] - th_shape[i]
             if abs(gap) > band[i]:
                 decided[i], agree[i] = True, gap > 0
-    return decided, agree
+    resolved = np.asarray(flat.w).ravel() / n_segments <= 1.0
+    return decided & resolved, agree
 
 
 def minimiser_points(state, quick):

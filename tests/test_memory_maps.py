@@ -30,7 +30,7 @@ OPTIONS = mm.SolverOptions(hessian_check="none")  # a smaller program, quicker t
 
 @jax.jit
 def _gradients(y, p):
-    return jax.vmap(jax.grad(dd.energy), in_axes=(0, None, 0, None))(y, SCENE, p, MESH)
+    return jax.vmap(jax.grad(lambda y_, p_: dd.energy(SCENE, p_, MESH, y_)))(y, p)
 
 
 def _maps():
