@@ -139,6 +139,10 @@ class _Solution(NamedTuple):
     up: Upper
 
 
+# The shape functions are jitted although they only ever run inside other jitted code: a jitted
+# function is traced once per signature and its jaxpr is reused (and batched / differentiated
+# from the cache) at every call site, which halves the tracing of the exact core's programs.
+@partial(jax.jit, static_argnums=0)
 def _angles(state, z, s0, w, D, omega):
     """Shape quantities at the unknown z = log(1 - m) + 2 w (1 - s0) (see
     :mod:`jaxhair.elastica`), and the residual of the third shape equation."""
@@ -161,6 +165,7 @@ def _angles(state, z, s0, w, D, omega):
     return residual, (up, alpha, psi0, psi_tip, in_range)
 
 
+@partial(jax.jit, static_argnums=0)
 def _solve_shape(state, s0, w, D, omega) -> _Solution:
     dtype = jnp.result_type(s0, w, D, omega, float)
     z_lo, z_hi = z_range(w * (1.0 - s0), _V_MAX)

@@ -84,6 +84,7 @@ def z_range(u, v_max=40.0):
     return 2.0 * _LN4 - 2.0 * v_max, z_hi
 
 
+@jax.jit  # traced once, reused by every caller (see jaxhair.analytic._angles)
 def upper_segment(z, u) -> Upper:
     """Upper-segment quantities for the unknown ``z = log(1 - m) + 2u`` at ``u = w (1 - s0)``.
 

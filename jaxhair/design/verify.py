@@ -12,7 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxhair import analytic, discrete, implicit, minimise
+from jaxhair import analytic, boundaries, discrete, implicit, minimise
 from jaxhair.closed_forms import (
     cassie_angle,
     cusp,
@@ -22,10 +22,6 @@ from jaxhair.design._common import (
     DEG,
     _shape_angle,
     _tscene,
-)
-from jaxhair.design.sensitivity import (
-    boundary_sensitivity,
-    equilibrium_sensitivity,
 )
 from jaxhair.params import HairParams, Scene
 from jaxhair.verdicts import analytic_verdict_grid
@@ -139,11 +135,11 @@ def _verdict(three_d, thetas, ws, D, omega, a):
 
 
 def _stable_pinned(three_d, theta, w, D, omega, a):
-    """Stable, pinned equilibria s0 (analytic.equilibria, through equilibrium_sensitivity so the
-    compiled scalar call is shared)."""
+    """Stable, pinned equilibria s0 (analytic.equilibria at one scalar point: the values only, so
+    no derivative program is compiled for the check)."""
     sc = Scene("P1", tilted=True, three_d=three_d)
     p = HairParams(*(jnp.asarray(x, float) for x in (theta, w, D, omega, a)))
-    eq = equilibrium_sensitivity(sc, p)
+    eq = analytic.equilibria(sc, p)
     good = np.asarray(eq.stable & eq.pinned)
     return np.asarray(eq.s0)[good]
 
@@ -284,8 +280,9 @@ def _verify_cusp(three_d, theta_c, w_c, D, omega, a, a_over_L, delta=0.5 * DEG):
     thetas = np.array([max(theta_c - delta, 1e-3), th_above, theta_c + 2 * delta])
     thetas = np.concatenate([thetas, theta_c + np.array([4.0, 8.0]) * delta])
     meta = np.asarray(_verdict(three_d, thetas, ws, D, omega, a).partial_metastable)
-    dep = boundary_sensitivity(
-        Scene("P1", tilted=True, three_d=three_d), "depinning", 0.0, D, omega, a
+    # the curve's value only (boundary_sensitivity would compile its derivatives as well)
+    dep = boundaries.depinning_curve(
+        Scene("P1", tilted=True, three_d=three_d), jnp.zeros(1), D, omega, a
     )
     dep_ok = bool(np.asarray(dep.valid)[0])
     dep_theta = float(np.asarray(dep.theta)[0]) if dep_ok else float("nan")
