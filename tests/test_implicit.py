@@ -8,6 +8,7 @@ size of 9 points, so the minimiser and the jitted implicit solution compile once
 
 from __future__ import annotations
 
+import functools
 import math
 
 import jax
@@ -60,8 +61,10 @@ def _obs_fn(scene, mesh):
     return f
 
 
+@functools.cache
 def _observables(scene, mesh):
-    """Jitted (values, jacobian in p) of OUTS for one point."""
+    """Jitted (values, jacobian in p) of OUTS for one point (one pair per scene and mesh: a
+    second call returns the same, already compiled, functions)."""
     f = _obs_fn(scene, mesh)
     return jax.jit(f), jax.jit(jax.jacfwd(f))
 
@@ -74,6 +77,7 @@ def _one(p0):
     return HairParams(*(jnp.asarray(x, float) for x in p0))
 
 
+@functools.cache
 def _hess_eig(scene, mesh):
     return jax.jit(
         jax.vmap(lambda p, y: jnp.linalg.eigvalsh(im.energy_hessian(scene, p, mesh, y))[0])
@@ -314,32 +318,32 @@ def test_end_state_derivatives_are_those_of_the_end():
 def test_other_scenes_match_finite_differences(scene, p0, s0_start, keys):
     """As the tilted test, for vertical P1, the P2 doublet, 3D P1 (a/Dy = 0.25, Cassie map) and
     P1- (omega < 0). Same tolerance and reasoning (1e-6)."""
-    _, jac = _observables(scene, MESH)
+    _, jac = _observables(scene, MESH)  # P1-minus: the tilted scene's compiled functions
     _check_fd(scene, MESH, p0, keys, s0_start, jac, 1e-6)
 
 
-def test_convergence_order_to_analytic():
-    """Discrete ds0/d(theta, w, D, omega) and d theta_eq/d s0 against
-    jaxhair.design.equilibrium_sensitivity for N = 16, 32, 64 (tilted P1, theta = 95 deg):
-    the errors fall at the observed order 2 +- 0.3 (O(h^2) discretisation, PHYSICS.md)."""
-    from jaxhair import design as ds
-
+def test_convergence_order_to_analytic(tilted):
+    """Discrete ds0/d(theta, w, D, omega) and d theta_eq/d s0 against the analytic IFT
+    derivatives of theta_eq (:func:`_analytic_sensitivity`; jaxhair.design's
+    equilibrium_sensitivity, the same quantities, is checked in tests/test_design.py) for
+    N = 16, 32, 64 (tilted P1, theta = 95 deg): the errors fall at the observed order 2 +- 0.3
+    (O(h^2) discretisation, PHYSICS.md). Each mesh solves the module's batch of B points (the
+    base point repeated), so N = 32 reuses the compiled minimiser, jacobian and solution."""
+    res32, _ = tilted
+    s_an, slope_an, ds0_an = _analytic_sensitivity(P_TILT, float(res32.s0[0]))
+    assert slope_an > 0  # the stable root (eq. stabilityYoung)
+    ref = np.r_[ds0_an, slope_an]
     p0 = HairParams(*(jnp.asarray(x) for x in P_TILT))
-    es = ds.equilibrium_sensitivity(SC, p0)
-    k = int(np.flatnonzero(np.asarray(es.stable))[0])
-    ref = np.array(
-        [
-            float(getattr(es, n)[k])
-            for n in ("ds0_dtheta", "ds0_dw", "ds0_dD", "ds0_domega", "dtheta_eq_ds0")
-        ]
-    )
     errs = []
     ns = (16, 32, 64)
     for n in ns:
         mesh = dd.mesh(n)
         _, jac = _observables(SC, mesh)
-        r = mm.minimise(SC, _params([P_TILT]), mesh, s0=0.23, options=OPT)
-        s = jax.jit(lambda p, y, m=mesh: im.solution(SC, p, m, y))(p0, r.y[0])
+        solve = SOLVE_ONE
+        if mesh != MESH:
+            solve = jax.jit(lambda p, y, m=mesh: im.solution(SC, p, m, y))
+        r = mm.minimise(SC, _params([P_TILT] * B), mesh, s0=0.23, options=OPT)
+        s = solve(p0, r.y[0])
         J = np.asarray(jac(jnp.asarray(P_TILT), r.y[0]))
         errs.append(np.abs(np.r_[J[0, :4], float(s.dtheta_eq_ds0)] - ref))
     errs = np.array(errs)
