@@ -1,13 +1,19 @@
 """The ``jaxhair`` command's contract: JSON outputs against the analytic core, one-line errors
 with status 2 and nothing written, phase maps written with their data.
 
-The command is called in-process (``cli.main([...])``) so that the compiled executables are
-shared with the rest of the suite.
+The command is called in-process (``cli.main([...])``) so that one process traces and compiles
+each program once (module fixtures share one run's output between tests); one test runs the
+installed ``jaxhair`` executable itself, on input it refuses before any computation (cheap).
 """
 
 import json
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -60,6 +66,22 @@ def test_bad_input_exits_2_with_one_line_and_writes_nothing(argv, name, allowed,
     assert not (tmp_path / "out").exists()  # nothing written, not even the directory
 
 
+def test_installed_command_exits_2_on_bad_input(tmp_path):
+    """The installed console script (pyproject's ``jaxhair = "jaxhair.cli:main"``, beside the
+    interpreter) turns main's status into the process's exit status: 2 and one line on stderr,
+    nothing on stdout, nothing written. Refused before JAX computes anything, so it is cheap."""
+    exe = Path(sys.executable).with_name("jaxhair")
+    assert exe.exists(), f"the jaxhair command is not installed beside {sys.executable}"
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
+    out = tmp_path / "out" / "s.png"
+    argv = [str(exe), "shape", "--theta", "200", "--w", "1", "--out", str(out)]
+    proc = subprocess.run(argv, capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--theta" in lines[0] and "(0, 180)" in lines[0], proc.stderr
+    assert proc.stdout == "" and not (tmp_path / "out").exists()
+
+
 # ---------------------------------------------------------------- point
 
 THETA_DEG, W, D = 70.0, 1.5, 2.0
@@ -86,25 +108,37 @@ def test_point_json_keys(point_json):
     assert keys <= point_json["discrete"].keys()
 
 
+# theta_eq(s0) on one array shape for every check of this module (the point's equilibria and
+# their +-h neighbours, the fold's dense scan): one compiled theta_eq
+N_SCAN = 4001
+
+
+def theta_eq_on(w, s0):
+    """theta_eq of vertical P1 (D = 2) at the s0 values given, evaluated in one padded call."""
+    s0 = np.asarray(s0, float)
+    pad = np.full(N_SCAN, 0.5)
+    pad[: s0.size] = s0
+    return np.asarray(analytic.theta_eq(Scene("P1"), point_params(0.0, w, D), pad))[: s0.size]
+
+
 def test_point_json_analytic_against_core(point_json):
-    scene = Scene("P1")
+    rows = point_json["analytic"]
+    h = 1e-5
+    s0 = np.array([r["s0"] for r in rows])
+    teq = theta_eq_on(W, np.concatenate([s0, s0 + h, s0 - h])).reshape(3, -1)
     p = point_params(math.radians(THETA_DEG), W, D)
-    teq = lambda s: float(analytic.theta_eq(scene, p, s))  # noqa: E731
-    for row in point_json["analytic"]:
-        s0 = row["s0"]
+    energy = jax.vmap(lambda s: analytic.free_energy(Scene("P1"), p, s))(jnp.asarray(s0))
+    for i, row in enumerate(rows):
         # an equilibrium: theta_eq(s0) = theta (root refined to ~1e-12 in s0; theta_eq's slope
         # is O(1) per unit s0, so 1e-9 rad is a loose bound)
-        assert abs(teq(s0) - math.radians(THETA_DEG)) < 1e-9
-        assert abs(float(analytic.free_energy(scene, p, s0)) - row["energy"]) < 1e-10
+        assert abs(teq[0, i] - math.radians(THETA_DEG)) < 1e-9
+        assert abs(float(energy[i]) - row["energy"]) < 1e-10
         # stable iff d theta_eq / d s0 > 0 (eq. stabilityYoung), by a central difference
-        h = 1e-5
-        assert row["stable"] == ((teq(s0 + h) - teq(s0 - h)) > 0)
+        assert row["stable"] == ((teq[1, i] - teq[2, i]) > 0)
         # Gibbs pinning (eq. depin), from the printed angles
         assert row["pinned"] == (row["alpha_deg"] - row["psi_tip_deg"] < THETA_DEG)
     # the README's example point: P1 at s0 ~ 0.054, stable and pinned
-    assert any(
-        r["stable"] and r["pinned"] and abs(r["s0"] - 0.054) < 1e-3 for r in point_json["analytic"]
-    )
+    assert any(r["stable"] and r["pinned"] and abs(r["s0"] - 0.054) < 1e-3 for r in rows)
 
 
 def test_point_json_discrete_against_analytic(point_json):
@@ -158,8 +192,7 @@ def test_boundaries_fold_is_the_maximum_of_theta_eq(boundaries_json):
     """A point of the P -> F curve against an independent dense scan of theta_eq(s0)."""
     pts = np.asarray(boundaries_json["curves"]["P->F"])
     theta_deg, w = pts[len(pts) // 2]
-    s0 = np.linspace(0.0, 1.0, 4001)
-    teq = np.asarray(analytic.theta_eq(Scene("P1"), HairParams(theta=0.0, w=w, D=D), s0))
+    teq = theta_eq_on(w, np.linspace(0.0, 1.0, N_SCAN))
     # the scan's maximum is within O(ds^2 theta'') ~ 1e-7 rad of the true one: 1e-4 deg
     assert abs(np.degrees(np.nanmax(teq)) - theta_deg) < 1e-4
 
@@ -167,11 +200,19 @@ def test_boundaries_fold_is_the_maximum_of_theta_eq(boundaries_json):
 # ---------------------------------------------------------------- phase
 
 
-def test_phase_writes_png_and_data(tmp_path):
-    out = tmp_path / "maps" / "p1.png"
-    # the grid and chunk shapes of tests/test_sweep.py: the compiled sweep is shared
+@pytest.fixture(scope="module")
+def phase_run(tmp_path_factory):
+    """One ``phase --discrete`` run (analytic map, discrete verdicts beside it, boundaries):
+    the two phase tests below assert on its files. (They were two runs, one without
+    --discrete on this grid and one with it on a 5x4 grid: each compiled its own sweep.)"""
+    out = tmp_path_factory.mktemp("phase") / "maps" / "p1.png"
     argv = ["phase", "--grid", "5x7", "--chunk", "2", "--theta-min", "50", "--theta-max", "130"]
-    assert cli.main(argv + ["--out", str(out), "--quiet"]) == 0
+    assert cli.main(argv + ["--discrete", "--n", "16", "--out", str(out), "--quiet"]) == 0
+    return out
+
+
+def test_phase_writes_png_and_data(phase_run, point_json):
+    out = phase_run
     assert sorted(p.name for p in out.parent.iterdir()) == ["p1.json", "p1.npz", "p1.png"]
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     meta = json.loads(out.with_suffix(".json").read_text())
@@ -182,21 +223,38 @@ def test_phase_writes_png_and_data(tmp_path):
         assert "curves/P->F" in f.files
     np.testing.assert_allclose(theta_deg, np.linspace(50, 130, 5))
     assert pm.any() and not pm.all()
-    # every verdict against the root-solving analytic core (degrees -> radians done right)
+    # every verdict against the root-solving analytic core (degrees -> radians done right):
+    # analytic.equilibria in the stored program that `point` compiled (fixture point_json;
+    # its rows are checked against theta_eq and free_energy above), not the sweep's grid
     for i, j in np.ndindex(pm.shape):
-        eq = analytic.equilibria(Scene("P1"), point_params(math.radians(theta_deg[j]), w[i]))
+        p = point_params(math.radians(theta_deg[j]), w[i])
+        eq = cli._stored_equilibria(Scene("P1"), p)
         assert pm[i, j] == bool(np.any(np.asarray(eq.stable & eq.pinned))), (i, j)
 
 
-def test_phase_discrete_marks_disagreements(tmp_path):
-    out = tmp_path / "p1d.png"
-    argv = ["phase", "--grid", "5x4", "--discrete", "--n", "16", "--out", str(out), "--quiet"]
-    assert cli.main(argv) == 0
+def test_phase_discrete_marks_disagreements(phase_run):
+    out = phase_run
     with np.load(out.with_suffix(".npz")) as f:
         ana, dis = f["partial_metastable"], f["discrete_partial_metastable"]
         np.testing.assert_array_equal(f["disagree"], ana != dis)
-        assert f["discrete_min_eigenvalue"].shape == (4, 5)
+        assert f["discrete_min_eigenvalue"].shape == (7, 5)
     assert json.loads(out.with_suffix(".json").read_text())["n_segments"] == 16
+
+
+def test_phase_under_pressure_writes_the_f_line(phase_run, tmp_path):
+    """`phase --pressure` writes its (zero-pressure) map with the F -> P line under pressure
+    (jaxhair.laplace) beside it. The grid and chunks of ``phase_run``: its compiled sweep and
+    boundaries serve this run. (Moved here from tests/test_pressure.py for that reason.)"""
+    png = tmp_path / "ph.png"
+    argv = ["phase", "--grid", "5x7", "--chunk", "2", "--theta-min", "50", "--theta-max", "130"]
+    assert cli.main(argv + ["--pressure", "0.1", "--out", str(png), "--quiet"]) == 0
+    meta = json.loads(png.with_suffix(".json").read_text())
+    assert meta["pressure"] == 0.1
+    with np.load(png.with_suffix(".npz")) as f:
+        assert "curves/F->P_(tip_depinning)" in f.files
+        # the map itself is the zero-pressure one: the same verdicts as phase_run's
+        with np.load(phase_run.with_suffix(".npz")) as g:
+            np.testing.assert_array_equal(f["partial_metastable"], g["partial_metastable"])
 
 
 def test_boundaries_json_p2_has_no_cusp(capsys):

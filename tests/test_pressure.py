@@ -317,9 +317,10 @@ def test_cli_boundary_lines_under_pressure():
     assert np.all(np.diff(pts[~below, 0]) > 0)  # buckled tips depin at ever larger theta
 
 
-def test_cli_point_state_F_and_phase_under_pressure(tmp_path, capsys):
-    """`point --state F` reports the F block with psi_tip_deg next to the exact value;
-    `phase --pressure` writes its map with the F -> P line (N and grid small: cheap)."""
+def test_cli_point_state_F_under_pressure(capsys):
+    """`point --state F` reports the F block with psi_tip_deg next to the exact value (N small:
+    cheap). (`phase --pressure`, which needs the boundary programs that tests/test_cli.py
+    compiles, is tested there: test_phase_under_pressure_writes_the_f_line.)"""
     import json
 
     from jaxhair import cli
@@ -333,10 +334,3 @@ def test_cli_point_state_F_and_phase_under_pressure(tmp_path, capsys):
     assert d["state"] == "F" and d["metastable"]  # 160 deg > 90 + beta + psi_tip = 150 deg
     # O(h^2): measured 0.21 deg at N = 16 and 0.052 deg at N = 32 for this point
     assert abs(d["psi_tip_deg"] - out["exact"]["psi_tip_deg"]) < 0.5
-    png = tmp_path / "ph.png"
-    assert (
-        cli.main(["phase", "--grid", "3x3", "--pressure", "0.1", "--out", str(png), "--quiet"]) == 0
-    )
-    meta = json.loads(png.with_suffix(".json").read_text())
-    assert meta["pressure"] == 0.1
-    assert "curves/F->P_(tip_depinning)" in np.load(png.with_suffix(".npz")).files
