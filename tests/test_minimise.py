@@ -406,35 +406,76 @@ def test_hessian_check_all_option():
     assert list(np.asarray(r.failure)) == [mm.NOT_MINIMUM, mm.OK]
 
 
-def test_matches_reference_free_s0_minimisation():
+REF_CASES = [("P1", 95.0, 1.5, 5.0), ("P2", 100.0, 1.5, 0.0)]
+REF_N = 16
+REF_MESH = dd.Mesh(REF_N // 2, REF_N // 2, "trapezoid")
+LOWER_MESHES = (dd.Mesh(1, 31), dd.Mesh(4, 31))
+LOWER_SCENE = Scene("P1", tilted=True)
+
+
+@jax.jit
+def _reference_and_lower_solves(ref_params, lower_params):
+    """The solves of the two tests below in one compiled program (compilation dominates; see
+    _solve_levels): each reference case on REF_MESH from the straight hair at s0 = 0.3 with the
+    default options (what ``minimise(..., s0=0.3)`` runs), and the two points of the
+    lower-segment test on both LOWER_MESHES (INTERIOR options, straight start at s0 = 0.5)."""
+    ref_out = []
+    for (state, _, _, om), p in zip(REF_CASES, ref_params, strict=True):
+        scene = Scene(state, tilted=om != 0.0)
+        y0 = dd.initial_guess(scene, jax.tree.map(lambda a: a[0], p), REF_MESH, 0.3)[None]
+        ref_out.append(mm.minimise_batch(scene, p, REF_MESH, y0))
+    lower_out = []
+    for m in LOWER_MESHES:
+        y0 = jax.vmap(lambda q, m=m: dd.initial_guess(LOWER_SCENE, q, m, 0.5))(lower_params)
+        lower_out.append(mm.minimise_batch(LOWER_SCENE, lower_params, m, y0, options=INTERIOR))
+    return ref_out, lower_out
+
+
+@pytest.fixture(scope="module")
+def reference_and_lower():
+    ref_params = []
+    for state, th, w, om in REF_CASES:
+        scene = Scene(state, tilted=om != 0.0)
+        p = make_params(th * DEG, w, 2.0, om * DEG, scene=scene)
+        ref_params.append(jax.tree.map(lambda a: jnp.reshape(jnp.asarray(a, float), (1,)), p))
+    p = make_params(np.array([95.0, 85.0]) * DEG, 1.5, 2.0, 5 * DEG, scene=LOWER_SCENE)
+    p = jax.tree.map(lambda a: jnp.broadcast_to(jnp.asarray(a, float), (2,)), p)
+    return _reference_and_lower_solves(ref_params, p)
+
+
+def test_matches_reference_free_s0_minimisation(reference_and_lower):
     """Against the independent numpy/scipy reference on the same discretisation (n/2 segments
     each side of s0, trapezoid rule), minimising over s0 too: energies agree to 1e-11 and s0 to
     1e-7 (the reference brackets dE/ds0 = 0 to xtol 1e-13; our s0 error is ~|g|/curvature)."""
-    cases = [("P1", 95.0, 1.5, 5.0), ("P2", 100.0, 1.5, 0.0)]
-    n = 16
-    m = dd.Mesh(n // 2, n // 2, "trapezoid")
-    for state, th, w, om in cases:
-        scene = Scene(state, tilted=om != 0.0)
-        rsol = ref.minimise_free_s0(state, w, 2.0, th * DEG, om * DEG, n=n, s0_init=0.3)
-        ours = mm.minimise(scene, make_params(th * DEG, w, 2.0, om * DEG, scene=scene), m, s0=0.3)
-        assert bool(ours.converged)
-        assert abs(float(ours.energy) - rsol["energy"]) < 1e-11, (state, om)
-        assert abs(float(ours.s0) - rsol["s0"]) < 1e-7, (state, om)
-        assert abs(float(ours.psi_tip) - rsol["psi_tip"]) < 1e-7
+    for (state, th, w, om), ours in zip(REF_CASES, reference_and_lower[0], strict=True):
+        rsol = ref.minimise_free_s0(state, w, 2.0, th * DEG, om * DEG, n=REF_N, s0_init=0.3)
+        assert bool(ours.converged[0])
+        assert abs(float(ours.energy[0]) - rsol["energy"]) < 1e-11, (state, om)
+        assert abs(float(ours.s0[0]) - rsol["s0"]) < 1e-7, (state, om)
+        assert abs(float(ours.psi_tip[0]) - rsol["psi_tip"]) < 1e-7
 
 
-def test_lower_segments_are_exact():
+def test_lower_segments_are_exact(reference_and_lower):
     """The lower segments only enter the bending term, so the minimum does not depend on how
     many there are: n_lower = 1 and n_lower = 4 give the same energy, s0 and tip angle."""
-    scene = Scene("P1", tilted=True)
-    p = make_params(np.array([95.0, 85.0]) * DEG, 1.5, 2.0, 5 * DEG, scene=scene)
-    a = mm.minimise(scene, p, dd.Mesh(1, 31), options=INTERIOR)
-    b = mm.minimise(scene, p, dd.Mesh(4, 31), options=INTERIOR)
+    a, b = reference_and_lower[1]
+    assert np.all(np.asarray(a.converged)) and np.all(np.asarray(b.converged))
     np.testing.assert_allclose(a.energy, b.energy, atol=1e-13)
     np.testing.assert_allclose(a.s0, b.s0, atol=1e-8)
     np.testing.assert_allclose(a.psi_tip, b.psi_tip, atol=1e-8)
     lower = np.asarray(b.psi)[:, :5]  # linear in s below s0
     np.testing.assert_allclose(np.diff(lower, 2, axis=1), 0.0, atol=1e-9)
+
+
+@partial(jax.jit, static_argnums=0)
+def _profile_starts(scene, params, s0):
+    """Starts from the exact fixed-s0 profile (analytic.psi_profile) at every point of the batch:
+    one compiled call (eagerly, the elliptic profile dispatched op by op, ~10 s per point)."""
+
+    def one(p, s):
+        return dd.initial_guess(scene, p, SMALL, s, partial(an.psi_profile, scene, p, s))
+
+    return jax.vmap(one)(params, s0)
 
 
 def test_warm_start_from_analytic_profile():
@@ -444,13 +485,8 @@ def test_warm_start_from_analytic_profile():
     # two points on SMALL: the batch-2 executable that the other tests compiled serves both solves
     pb = _batch2([95.0, 80.0], [1.5, 1.2])
     cold = mm.minimise(scene, pb, SMALL)
-    y0 = []
-    for i in range(2):
-        p = jax.tree.map(lambda a, i=i: a[i], pb)
-        s0 = float(cold.s0[i])
-        profile = partial(an.psi_profile, scene, p, s0)
-        y0.append(dd.initial_guess(scene, p, SMALL, s0, profile))
-    warm = mm.minimise(scene, pb, SMALL, jnp.stack(y0))
+    y0 = _profile_starts(scene, pb, cold.s0)
+    warm = mm.minimise(scene, pb, SMALL, y0)
     assert np.all(np.asarray(warm.converged)) and np.all(np.asarray(cold.converged))
     assert np.all(np.asarray(cold.state) == mm.STATE_P1)
     np.testing.assert_allclose(warm.energy, cold.energy, rtol=0, atol=1e-12)
