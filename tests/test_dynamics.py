@@ -211,9 +211,14 @@ def test_fixed_points_are_bounded_lbfgs_minima(fig5_flow):
     1e-10."""
     _, final, _ = fig5_flow
     rng = np.random.default_rng(0)
+    # one compiled value-and-gradient for both runs (flooded gaps and parameters as arguments)
+    value_and_grad = jax.jit(jax.value_and_grad(_flat_energy))
     for i in range(2):
         st, fl, p = _member(final.state, i), final.flooded[i], _one(FIG5, i)
-        fun = jax.jit(jax.value_and_grad(lambda v, fl=fl, p=p: _flat_energy(v, fl, p)))
+
+        def fun(v, fl=fl, p=p):
+            return value_and_grad(jnp.asarray(v), fl, p)
+
         v0 = np.asarray(ce.flat_state(st))
         cbounds = [(0.0, 0.0) if f else (0.0, 1.0) for f in np.asarray(fl)] * 2
         bounds = [(None, None)] * (M * N) + cbounds
@@ -244,6 +249,17 @@ def test_results_do_not_depend_on_the_tolerance(fig5_flow):
         assert float(jnp.max(jnp.abs(x - y))) < 1e-4
 
 
+@jax.jit
+def _exact_profiles(params, s0):
+    """analytic.psi_profile of the tilted singlet at contact ``s0`` on the N + 1 mesh nodes, for
+    every point of the batch: one compiled call (eagerly, the elliptic profile is dispatched op
+    by op, seconds per point)."""
+    s = jnp.linspace(0.0, 1.0, N + 1)
+    return jax.vmap(lambda p, s0_: analytic.psi_profile(Scene("P1", tilted=True), p, s0_, s))(
+        params, s0
+    )
+
+
 def test_uniform_p1_stays():
     """Start at the exact singlet (analytic.psi_profile at its stable s0, sampled on the mesh)
     inside P1's stable region, vertical (theta = 90, w = 1.5) and tilted (the Fig. 5 point):
@@ -255,16 +271,15 @@ def test_uniform_p1_stays():
         omega=jnp.array([0.0, 5.0]) * DEG,
         a_over_dy=jnp.zeros(2),
     )
-    s = jnp.linspace(0.0, 1.0, N + 1)
-    states, s0s = [], []
+    s0s = []
+    for i in range(2):  # scalar calls: the compiled equilibria of test_fig5_outcomes
+        eq = analytic.equilibria(Scene("P1", tilted=True), _one(p, i))
+        s0s.append(float(np.asarray(eq.s0)[np.asarray(eq.stable)][0]))
+    psi = _exact_profiles(p, jnp.asarray(s0s))  # (2, N + 1)
+    states = []
     for i in range(2):
-        pi = _one(p, i)
-        eq = analytic.equilibria(Scene("P1", tilted=True), pi)
-        s0 = float(np.asarray(eq.s0)[np.asarray(eq.stable)][0])
-        psi = analytic.psi_profile(Scene("P1", tilted=True), pi, s0, s)
-        q = jnp.diff(psi) / math.sqrt(1.0 / N)
-        states.append(ce.ChainState(jnp.tile(q, (M, 1)), jnp.ones(M), jnp.full(M, s0)))
-        s0s.append(s0)
+        q = jnp.diff(psi[i]) / math.sqrt(1.0 / N)
+        states.append(ce.ChainState(jnp.tile(q, (M, 1)), jnp.ones(M), jnp.full(M, s0s[i])))
     batch = jax.tree_util.tree_map(lambda *v: jnp.stack(v), *states)
     final = dy.relax(dy.start(batch), p, times=TIMES)
     out = dy.summary(final, p, [0, 1])
@@ -350,11 +365,13 @@ def test_hessian_of_nearly_straight_hairs_is_accurate():
     st = st._replace(q=1e-7 * jnp.asarray(np.random.default_rng(5).normal(size=(M, N))))
     fl = jnp.zeros(M, bool)
     eager = dy.minimum_check(st, fl, p)
-    batch = jax.tree_util.tree_map(lambda v: v[None], st)
-    pb = HairParams(*[jnp.asarray(v, float)[None] for v in (p.theta, p.w, p.D, p.omega, 0.0)])
-    jitted = dy._batched_check(batch, fl[None], pb, 1e-6)
+    # a batch of two copies: the shapes of the B = 2 flows, whose compiled check (dy.summary in
+    # the tests above) serves this call
+    batch = jax.tree_util.tree_map(lambda v: jnp.stack([v, v]), st)
+    pb = HairParams(*[jnp.full(2, v, float) for v in (p.theta, p.w, p.D, p.omega, 0.0)])
+    jitted = dy._batched_check(batch, jnp.stack([fl, fl]), pb, 1e-6)
     assert float(eager[1]) > 0.5
-    assert abs(float(jitted[1][0]) - float(eager[1])) < 1e-9
+    assert np.all(np.abs(np.asarray(jitted[1]) - float(eager[1])) < 1e-9)
     # and sinc itself against sin(x)/x where the latter is accurate
     x = jnp.linspace(0.1, math.pi / 2, 7)
     assert float(jnp.max(jnp.abs(ce.sinc(x) - jnp.sin(x) / x))) < 1e-15
