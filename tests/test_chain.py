@@ -9,6 +9,7 @@ N = 16 mesh (module fixtures)."""
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import jax
 import jax.numpy as jnp
@@ -104,15 +105,25 @@ def _random_cell(spec, rng, s0=0.6, scale=0.3):
 # ---------------------------------------------------------------- energy and reductions
 
 
+@partial(jax.jit, static_argnums=0)
+def _cell_and_single_energy(three_d, x, p):
+    """(chain energy of the one-hair cell, jaxhair.discrete's P1 energy of the same hair on the
+    8 + 8 midpoint mesh): one compiled call per scene (eagerly, both dispatch op by op)."""
+    mesh = dd.Mesh(8, 8, "midpoint")
+    spec = ch.p1_spec(8, 8, three_d=three_d)
+    scene = Scene("P1", tilted=True, three_d=three_d)
+    g = ch.geometry(x, spec, p)[0]
+    y = dd.encode(scene, p, mesh, g.psi, x[0])
+    return ch.energy(x, spec, p), dd.energy(scene, p, mesh, y)
+
+
 @pytest.mark.parametrize("omega", [0.0, 5 * DEG, -5 * DEG])
 def test_one_hair_cell_is_the_single_hair_energy(omega):
     """M = 1 (a = tip, b = s0): exactly jaxhair.discrete's P1 energy, midpoint rule, same mesh,
     for any shape (not only equilibria), tilted roots and the 3D mapping included."""
     rng = np.random.default_rng(1)
-    mesh = dd.Mesh(8, 8, "midpoint")
     for three_d in (False, True):
         spec = ch.p1_spec(8, 8, three_d=three_d)
-        scene = Scene("P1", tilted=True, three_d=three_d)
         p = HairParams(
             jnp.asarray(100 * DEG),
             jnp.asarray(1.3),
@@ -121,9 +132,8 @@ def test_one_hair_cell_is_the_single_hair_energy(omega):
             jnp.asarray(0.1),
         )
         x = _random_cell(spec, rng, 0.55)
-        g = ch.geometry(x, spec, p)[0]
-        y = dd.encode(scene, p, mesh, g.psi, x[0])
-        assert abs(float(ch.energy(x, spec, p)) - float(dd.energy(scene, p, mesh, y))) < 1e-13
+        e_chain, e_single = _cell_and_single_energy(three_d, x, p)
+        assert abs(float(e_chain) - float(e_single)) < 1e-13
 
 
 def test_doublet_cell_is_twice_the_single_hair_doublet():
