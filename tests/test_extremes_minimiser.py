@@ -86,12 +86,15 @@ def test_extreme_segment_counts():
         *(jnp.asarray(x) for x in (th, w, np.full(4, 2.0), np.full(4, 5 * DEG))), jnp.zeros(4)
     )
     out = {}
+    # the gradient of discrete.energy at every point, one compiled call per mesh (eagerly,
+    # the vmapped gradient dispatches op by op)
+    grad_e = jax.grad(dd.energy, argnums=3)
+    grads = jax.jit(jax.vmap(grad_e, in_axes=(None, 0, None, 0)), static_argnums=(0, 2))
     for n in (8, 1024):
         res = mm.minimise(scene, p, dd.mesh(n), s0=0.3)
         assert np.all(np.isfinite(np.asarray(res.energy)))
         assert np.all(np.asarray(res.converged)), mm.summary(res)
-        grad_e = jax.grad(dd.energy, argnums=3)
-        g = jax.vmap(grad_e, in_axes=(None, 0, None, 0))(scene, p, dd.mesh(n), res.y)
+        g = grads(scene, p, dd.mesh(n), res.y)
         assert np.all(np.isfinite(np.asarray(g)))
         out[n] = res
     assert np.all(np.asarray(out[8].state) == np.asarray(out[1024].state))
