@@ -237,7 +237,10 @@ def test_fold_flag_near_the_fold():
     1e-8) ~ 2e-4 < FOLD_TOL, and not at 1e-6 rad (slope ~ 2e-3) nor farther."""
     th_f, s_f, d2 = _analytic_fold()
     p0 = HairParams(0.0, W_F, D_F, OM_F, 0.0)
-    y0 = dd.initial_guess(SC, p0, MESH, s_f, lambda s: an.psi_profile(SC, p0, s_f, s))
+    # the exact fixed-s0 start, jitted (eagerly, the elliptic profile dispatches op by op)
+    y0 = jax.jit(
+        lambda s_: dd.initial_guess(SC, p0, MESH, s_, lambda s: an.psi_profile(SC, p0, s_, s))
+    )(s_f)
     d1 = np.array([3e-2, 1e-2, 3e-3, 1e-3, 3e-4, 2e-4, 1.5e-4, 1.2e-4, 1e-4])
     th1 = th_f - d1
     r, s = _run_branch(th1, y0)
