@@ -93,14 +93,31 @@ def test_zero_pressure_limit():
         assert abs(e) < 1e-15
 
 
+@jax.jit
+def _positions_jvp(y, dy, p):
+    """Node positions of the pressure scene and their variation along ``dy`` (one compiled
+    call for every variation of the virtual-work test)."""
+    return jax.jvp(
+        lambda v: discrete.rule_positions(y=v, scene=PRES, params=p, mesh=MESH), (y,), (dy,)
+    )
+
+
+@jax.jit
+def _interface_energy(v, p):
+    """The pressure scene's energy minus its bending and wetting terms: the interface (arc) and
+    pressure part, whose loads the virtual-work test checks (compiled once for every call)."""
+    q = v[1:]
+    bend = 0.5 * jnp.sum(q * q) / p.w**2
+    wet = -(jnp.cos(v[0]) ** 2) * jnp.cos(p.theta)
+    return discrete.energy(y=v, scene=PRES, params=p, mesh=MESH) - bend - wet
+
+
 def _wetted_virtual_work(y, dy, p):
     """-(virtual work) of the loads on hair n (tip) and hair n+1 (contact point and wetted
     segments) for the variation dy: the arc's tension at its two ends and a pressure P normal
     to each straight wetted segment (liquid on its left, pushing right)."""
     P, D = float(p.pressure), float(p.D)
-    (x, z), (dx, dz) = jax.jvp(
-        lambda v: discrete.rule_positions(y=v, scene=PRES, params=p, mesh=MESH), (y,), (dy,)
-    )
+    (x, z), (dx, dz) = _positions_jvp(y, dy, p)
     x, z, dx, dz = (np.asarray(a) for a in (x, z, dx, dz))
     n1 = MESH.n_lower
     tip = np.array([x[-1], z[-1]])
@@ -135,10 +152,7 @@ def test_pressure_loads_are_virtual_work(seed):
     rng = np.random.default_rng(10 + seed)
 
     def e_int(v):
-        q = v[1:]
-        bend = 0.5 * jnp.sum(q * q) / p.w**2
-        wet = -(jnp.cos(v[0]) ** 2) * jnp.cos(p.theta)
-        return float(discrete.energy(y=v, scene=PRES, params=p, mesh=MESH) - bend - wet)
+        return float(_interface_energy(v, p))
 
     for _ in range(3):
         dy = jnp.asarray(rng.standard_normal(MESH.n_vars))
