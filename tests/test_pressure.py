@@ -93,14 +93,31 @@ def test_zero_pressure_limit():
         assert abs(e) < 1e-15
 
 
+@jax.jit
+def _positions_jvp(y, dy, p):
+    """Node positions of the pressure scene and their variation along ``dy`` (one compiled
+    call for every variation of the virtual-work test)."""
+    return jax.jvp(
+        lambda v: discrete.rule_positions(y=v, scene=PRES, params=p, mesh=MESH), (y,), (dy,)
+    )
+
+
+@jax.jit
+def _interface_energy(v, p):
+    """The pressure scene's energy minus its bending and wetting terms: the interface (arc) and
+    pressure part, whose loads the virtual-work test checks (compiled once for every call)."""
+    q = v[1:]
+    bend = 0.5 * jnp.sum(q * q) / p.w**2
+    wet = -(jnp.cos(v[0]) ** 2) * jnp.cos(p.theta)
+    return discrete.energy(y=v, scene=PRES, params=p, mesh=MESH) - bend - wet
+
+
 def _wetted_virtual_work(y, dy, p):
     """-(virtual work) of the loads on hair n (tip) and hair n+1 (contact point and wetted
     segments) for the variation dy: the arc's tension at its two ends and a pressure P normal
     to each straight wetted segment (liquid on its left, pushing right)."""
     P, D = float(p.pressure), float(p.D)
-    (x, z), (dx, dz) = jax.jvp(
-        lambda v: discrete.rule_positions(y=v, scene=PRES, params=p, mesh=MESH), (y,), (dy,)
-    )
+    (x, z), (dx, dz) = _positions_jvp(y, dy, p)
     x, z, dx, dz = (np.asarray(a) for a in (x, z, dx, dz))
     n1 = MESH.n_lower
     tip = np.array([x[-1], z[-1]])
@@ -135,10 +152,7 @@ def test_pressure_loads_are_virtual_work(seed):
     rng = np.random.default_rng(10 + seed)
 
     def e_int(v):
-        q = v[1:]
-        bend = 0.5 * jnp.sum(q * q) / p.w**2
-        wet = -(jnp.cos(v[0]) ** 2) * jnp.cos(p.theta)
-        return float(discrete.energy(y=v, scene=PRES, params=p, mesh=MESH) - bend - wet)
+        return float(_interface_energy(v, p))
 
     for _ in range(3):
         dy = jnp.asarray(rng.standard_normal(MESH.n_vars))
@@ -317,9 +331,10 @@ def test_cli_boundary_lines_under_pressure():
     assert np.all(np.diff(pts[~below, 0]) > 0)  # buckled tips depin at ever larger theta
 
 
-def test_cli_point_state_F_and_phase_under_pressure(tmp_path, capsys):
-    """`point --state F` reports the F block with psi_tip_deg next to the exact value;
-    `phase --pressure` writes its map with the F -> P line (N and grid small: cheap)."""
+def test_cli_point_state_F_under_pressure(capsys):
+    """`point --state F` reports the F block with psi_tip_deg next to the exact value (N small:
+    cheap). (`phase --pressure`, which needs the boundary programs that tests/test_cli.py
+    compiles, is tested there: test_phase_under_pressure_writes_the_f_line.)"""
     import json
 
     from jaxhair import cli
@@ -333,10 +348,3 @@ def test_cli_point_state_F_and_phase_under_pressure(tmp_path, capsys):
     assert d["state"] == "F" and d["metastable"]  # 160 deg > 90 + beta + psi_tip = 150 deg
     # O(h^2): measured 0.21 deg at N = 16 and 0.052 deg at N = 32 for this point
     assert abs(d["psi_tip_deg"] - out["exact"]["psi_tip_deg"]) < 0.5
-    png = tmp_path / "ph.png"
-    assert (
-        cli.main(["phase", "--grid", "3x3", "--pressure", "0.1", "--out", str(png), "--quiet"]) == 0
-    )
-    meta = json.loads(png.with_suffix(".json").read_text())
-    assert meta["pressure"] == 0.1
-    assert "curves/F->P_(tip_depinning)" in np.load(png.with_suffix(".npz")).files
