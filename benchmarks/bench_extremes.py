@@ -49,6 +49,7 @@ import numpy as np  # noqa: E402
 from jaxhair import analytic as an  # noqa: E402
 from jaxhair import discrete as dd  # noqa: E402
 from jaxhair import minimise as mm  # noqa: E402
+from jaxhair import runtime  # noqa: E402
 from jaxhair.closed_forms import critical_w  # noqa: E402
 from jaxhair.params import HairParams, Scene  # noqa: E402
 
@@ -591,6 +592,7 @@ def machine():
 
 
 def main():
+    runtime.configure()  # synchronous CPU dispatch (jax-ml/jax#25861) and the compile cache
     if CHILD:
         float32_child(sys.argv[sys.argv.index("--float32-child") + 1])
         return

@@ -119,6 +119,12 @@ def fold_curve(scene: Scene, w, D, omega=0.0, a_over_dy=0.0, *, n_scan: int = 48
 
     The interior maximum is the last sign change (from + to -) of d theta_eq/d s0 on a scan of
     s0, refined by root solving; if theta_eq(1) is larger (w < w0), the maximum is the F end.
+
+    Derivatives: take them with :func:`jaxhair.design.boundary_sensitivity` (``"fold"``: the
+    envelope theorem, d theta/d q = d theta_eq/d q at the fold's s0). Plain jax.grad / jax.jvp
+    through this function is correct but nests three root solves (the fold in s0 around
+    d theta_eq/d s0 around the shape solve); XLA:CPU took more than 5 minutes and 8 GB of memory
+    to compile even the forward-mode program on 2 cores.
     """
     w = jnp.asarray(w, float)
     t, s0 = _fold_core(_shape_scene(scene), w, D, omega, n_scan=n_scan)

@@ -209,19 +209,17 @@ def test_unzip_and_collapse_derivatives():
         assert np.all(rel_abs_error(ift, np.asarray(_fd(f, x))) < 1e-6)
 
 
-def test_plain_jax_autodiff_through_boundaries_agrees(fold):
-    """Plain JAX autodiff through boundaries.fold_curve / depinning_curve (lax.custom_root, nested
-    inside the multisection of theta_eq' and the shape solve) equals the explicit IFT / envelope
-    derivatives of design.boundary_sensitivity. Forward mode (jax.jvp): the input is a scalar, so
-    one tangent gives the whole derivative; reverse mode through the same nested solves is
-    differentiated by the same custom_root rule but took > 10 GB and tens of minutes to compile
-    on CI's 2 cores (its own rule is exercised cheaply on closed_forms.cusp above)."""
-
-    def tangent(f, x):
-        return jax.jvp(f, (jnp.asarray(x, float),), (jnp.ones((), float),))[1]
-
-    g = tangent(lambda d: bd.fold_curve(SC, W_FOLD, d, OM0).theta.sum(), D0)
-    assert float(rel_abs_error(g, np.sum(fold.dtheta.D))) < 1e-8
+def test_plain_jax_autodiff_through_boundaries_agrees():
+    """Plain JAX autodiff through boundaries.depinning_curve (lax.custom_root in w around the
+    shape solve's own custom_root) equals the explicit IFT derivative of
+    design.boundary_sensitivity. Forward mode (jax.jvp): the input is a scalar, so one tangent is
+    the whole derivative. fold_curve is left to boundary_sensitivity's envelope formula (its
+    docstring says why: plain autodiff nests three root solves, and XLA:CPU took > 5 min and
+    8.5 GB to compile even the forward-mode program)."""
     dep = ds.boundary_sensitivity(SC, "depinning", jnp.array([0.3]), D0, OM0)
-    g = tangent(lambda o: bd.depinning_curve(SC, jnp.array([0.3]), D0, o).theta[0], OM0)
+    g = jax.jvp(
+        lambda o: bd.depinning_curve(SC, jnp.array([0.3]), D0, o).theta[0],
+        (jnp.asarray(OM0, float),),
+        (jnp.ones((), float),),
+    )[1]
     assert float(rel_abs_error(g, dep.dtheta.omega[0])) < 1e-8

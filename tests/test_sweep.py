@@ -127,7 +127,8 @@ _SHARDED = textwrap.dedent(
     import jax
     jax.config.update("jax_enable_x64", True)
     import numpy as np
-    from jaxhair import sweep
+    from jaxhair import runtime, sweep
+    runtime.configure()  # synchronous CPU dispatch (the XLA:CPU hang) and the compile cache
     from jaxhair.params import Scene
     assert len(jax.devices()) == 2, jax.devices()
     theta = np.radians([60.0, 95.0, 105.0])
