@@ -58,3 +58,48 @@ def assert_loop_vmap_jit_agree(fun, batched_args, *, rtol=1e-12, atol=1e-14):
     ):
         np.testing.assert_allclose(np.asarray(b, float), a.astype(float), rtol=rtol, atol=atol)
         np.testing.assert_allclose(np.asarray(c, float), a.astype(float), rtol=rtol, atol=atol)
+
+
+# One compiled program per scene for the value/derivative checks of the exact core: several
+# tests (tests/test_analytic.py, tests/test_extremes_analytic.py) pad their points to the same
+# batch size, so that the program is compiled once and then reused (in process and through the
+# persistent compilation cache). Compiling the elliptic core is what these tests cost. The
+# derivative is in s0 only: a full Jacobian in (s0, w, D, omega, theta) compiles to a program
+# about three times larger (measured 126 s against 46 s on a loaded 2-core machine).
+CORE_BATCH = 16
+
+
+def _core_rows_impl(scene, x):
+    import jax.numpy as jnp
+
+    import jaxhair as jh
+
+    def one(xi):
+        p = jh.HairParams(theta=xi[4], w=xi[1], D=xi[2], omega=xi[3])
+
+        def outputs(s0):
+            return jnp.stack([jh.free_energy(scene, p, s0), jh.theta_eq(scene, p, s0)])
+
+        return jax.jvp(outputs, (xi[0],), (jnp.ones_like(xi[0]),))
+
+    return jax.vmap(one)(x)
+
+
+_core_rows_jit = jax.jit(_core_rows_impl, static_argnums=0)
+
+
+def core_rows(scene, rows):
+    """(F, theta_eq) and their s0-derivative by forward mode (jax.jvp), per row.
+
+    ``rows``: shape (n, 5), columns (s0, w, D, omega, theta), n <= CORE_BATCH (padded with the
+    first row, so every call compiles the same program). Returns numpy ``(values, d_ds0)``,
+    both of shape (n, 2): column 0 is F, column 1 theta_eq."""
+    import jax.numpy as jnp
+
+    rows = np.atleast_2d(np.asarray(rows, float))
+    n = rows.shape[0]
+    if n > CORE_BATCH or rows.shape[1] != 5:
+        raise ValueError(f"core_rows takes <= {CORE_BATCH} rows of 5 columns, got {rows.shape}")
+    padded = np.concatenate([rows, np.repeat(rows[:1], CORE_BATCH - n, axis=0)])
+    values, d_ds0 = _core_rows_jit(scene, jnp.asarray(padded))
+    return np.asarray(values)[:n], np.asarray(d_ds0)[:n]

@@ -10,7 +10,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import assert_close, assert_loop_vmap_jit_agree, observed_order
+from helpers import assert_close, assert_loop_vmap_jit_agree, core_rows, observed_order
 
 import jaxhair as jh
 from jaxhair import analytic as an
@@ -71,11 +71,14 @@ def test_free_energy_matches_independent_discretisation(state, s0, w, D, omega):
     [("P1", 0.0), ("P1", 5 * DEG), ("P2", 0.0)],
 )
 def test_suspended_end_has_zero_energy(state, omega):
-    """At s0 = 1 the hair is straight, alpha = pi/2 and F = 0 (PHYSICS.md check)."""
+    """At s0 = 1 the hair is straight, alpha = pi/2 and F = 0 (PHYSICS.md check). (s0 is passed
+    as an array of the shape of w: the shape solve then compiles to the same program as in
+    test_closed_form_geometry_matches_integrated_profile, which shares it.)"""
     scene = _scene(state, omega)
     p = jh.HairParams(theta=80 * DEG, w=jnp.array([0.2, 1.0, 3.0]), D=2.0, omega=omega)
-    sh = jh.shape_fixed_s0(scene, p, 1.0)
-    assert_close(jh.free_energy(scene, p, 1.0), 0.0, atol=1e-14, what="F(1)")
+    s0 = jnp.ones(3)
+    sh = jh.shape_fixed_s0(scene, p, s0)
+    assert_close(jh.free_energy(scene, p, s0), 0.0, atol=1e-14, what="F(1)")
     assert_close(sh.alpha, math.pi / 2, atol=1e-14, what="alpha(1)")
     assert_close(sh.psi_tip, omega, atol=1e-14, what="psi_tip(1)")
     assert_close(sh.k, math.cos((math.pi / 2 - omega) / 2), atol=1e-14, what="k(1)")
@@ -84,20 +87,27 @@ def test_suspended_end_has_zero_energy(state, omega):
 @pytest.mark.parametrize("state,omega", [("P1", 0.0), ("P1", 5 * DEG), ("P2", 0.0)])
 def test_energy_derivative_is_young_force(state, omega):
     """dF/ds0 = cos(theta) - cos(theta_eq(s0)) (PHYSICS.md identity), by autodiff through the
-    implicit root, at several s0: checks F, theta_eq and the implicit derivative together."""
+    implicit root, at several s0: checks F, theta_eq and the implicit derivative together.
+    (Forward mode, through tests/helpers.py's core_rows: all 14 points in one compiled program
+    per scene, the one the finite-difference and critical-point tests use as well.)"""
     scene = _scene(state, omega)
     theta = 100 * DEG
-    for w in (0.7, 1.6):
-        p = jh.HairParams(theta=theta, w=w, D=2.0, omega=omega)
-        s0 = jnp.linspace(0.05, 0.95, 7)
-        dF = jax.vmap(jax.grad(lambda x, p=p: jh.free_energy(scene, p, x)))(s0)
-        expected = jnp.cos(theta) - jnp.cos(jh.theta_eq(scene, p, s0))
-        assert_close(dF, expected, atol=1e-11, what=f"dF/ds0 at w={w}")
+    ws = (0.7, 1.6)
+    s0 = np.linspace(0.05, 0.95, 7)
+    rows = [(x, w, 2.0, omega, theta) for w in ws for x in s0]
+    values, d_ds0 = core_rows(scene, rows)
+    dF = d_ds0[:, 0].reshape(len(ws), s0.size)
+    expected = (np.cos(theta) - np.cos(values[:, 1])).reshape(len(ws), s0.size)
+    assert np.all(np.isfinite(expected))
+    for i, w in enumerate(ws):
+        assert_close(dF[i], expected[i], atol=1e-11, what=f"dF/ds0 at w={w}")
 
 
 def test_gradients_match_finite_differences():
     """Jacobian of (F, theta_eq) in every numeric input (s0, w, D, omega, theta) agrees with
-    central differences (h = 1e-6: truncation ~1e-12, rounding ~1e-10 in the quotient)."""
+    central differences (h = 1e-6: truncation ~1e-12, rounding ~1e-10 in the quotient).
+    The 10 neighbours x0 +- h e_i come from one batched call of tests/helpers.py's core_rows
+    (the program test_energy_derivative_is_young_force compiles for this scene)."""
     scene = jh.Scene("P1", tilted=True)
     x0 = jnp.array([0.45, 1.3, 2.2, 0.07, 1.9])  # s0, w, D, omega, theta
 
@@ -107,8 +117,9 @@ def test_gradients_match_finite_differences():
 
     jac = jax.jacfwd(outputs)(x0)
     h = 1e-6
-    steps = h * jnp.eye(5)
-    plus, minus = jax.vmap(outputs)(x0 + steps), jax.vmap(outputs)(x0 - steps)
+    steps = h * np.eye(5)
+    values, _ = core_rows(scene, np.concatenate([np.asarray(x0) + steps, np.asarray(x0) - steps]))
+    plus, minus = values[:5], values[5:]
     fd = ((plus - minus) / (2 * h)).T
     assert_close(jac, fd, rtol=1e-6, atol=1e-8, what="d(F, theta_eq)/d(s0, w, D, omega, theta)")
     assert abs(float(jac[1, 4])) == 0.0  # theta_eq does not depend on theta
@@ -138,10 +149,11 @@ def test_critical_point_is_where_fold_becomes_continuous():
     assert_close(w_c, 1 / math.sqrt(2), atol=1e-9, what="w0")
     assert_close(theta_c, math.pi / 2, atol=1e-12, what="theta at critical point")
     assert_close(jh.critical_w(2.0), 1 / math.sqrt(2), atol=1e-15)
-    for w in (0.4, 0.6, 0.9, 1.3):
-        p = jh.HairParams(theta=math.pi / 2, w=w, D=2.0)
-        slope = jax.grad(lambda x, p=p: jh.theta_eq(scene, p, x))(1.0)
-        assert_close(slope, 0.5 - w**2, atol=1e-8, what=f"d theta_eq/d s0 at s0=1, w={w}")
+    # d theta_eq/d s0 at s0 = 1 for four w: one batched forward-mode call (core_rows).
+    ws = np.array([0.4, 0.6, 0.9, 1.3])
+    _, d_ds0 = core_rows(scene, [(1.0, w, 2.0, 0.0, math.pi / 2) for w in ws])
+    slope = d_ds0[:, 1]
+    assert_close(slope, 0.5 - ws**2, atol=1e-8, what=f"d theta_eq/d s0 at s0=1, w={ws}")
     fold = jh.fold_curve(scene, jnp.array([0.5, 0.70, 0.72, 0.8, 1.25]), 2.0)
     assert np.all(np.asarray(fold.valid))
     s0 = np.asarray(fold.s0)
@@ -181,15 +193,40 @@ def test_depinning_closed_form_matches_generic_solution_and_ends_at_critical_poi
     assert abs(observed_order(gaps, 1 / deltas) - 0.5) < 0.1 and gaps[-1] < 0.015
 
 
-def test_rigid_inclined_is_small_w_limit_of_p1_plus():
+# The P1 equilibria of three tests, from ONE batched jh.equilibria call (one compiled program;
+# compiling it is what these tests cost). Rows (theta, w, D, omega). The scene is the tilted
+# one for all: with omega = 0 it is the untilted P1 scene exactly (Scene.tilted only decides
+# whether omega enters, jaxhair.params.root_angle).
+_RIGID_THETAS = (91 * DEG, 93 * DEG, 94.5 * DEG)
+_RIGID_WS = (0.02, 0.01)
+_P1_EQ_ROWS = {
+    **{("rigid", theta, w): (theta, w, 2.0, 5 * DEG) for theta in _RIGID_THETAS for w in _RIGID_WS},
+    "free_s0": (math.pi / 2, 1.5, 2.0, 0.0),
+    "pinned_barrier": (110 * DEG, 2.25, 2.0, 0.0),
+    "depinned": (70 * DEG, 0.25, 2.0, 0.0),
+}
+
+
+@pytest.fixture(scope="module")
+def p1_equilibria():
+    """name -> the Equilibria of that row (numpy), from one call."""
+    rows = np.array(list(_P1_EQ_ROWS.values()))
+    p = jh.HairParams(*(jnp.asarray(rows[:, i]) for i in range(4)))
+    eq = jh.equilibria(jh.Scene("P1", tilted=True), p)
+    eq = jax.tree_util.tree_map(np.asarray, eq)
+    return {
+        name: jax.tree_util.tree_map(lambda a, i=i: a[i], eq) for i, name in enumerate(_P1_EQ_ROWS)
+    }
+
+
+def test_rigid_inclined_is_small_w_limit_of_p1_plus(p1_equilibria):
     """eq. rigidInclined is the w -> 0 limit of the P1+ equilibrium (90 < theta < 90 + Omega)."""
-    scene = jh.Scene("P1", tilted=True)
     omega, D = 5 * DEG, 2.0
-    for theta in (91 * DEG, 93 * DEG, 94.5 * DEG):
+    for theta in _RIGID_THETAS:
         expected = float(jh.rigid_inclined_s0(theta, D, omega))
         errs = []
-        for w in (0.02, 0.01):
-            eq = jh.equilibria(scene, jh.HairParams(theta=theta, w=w, D=D, omega=omega))
+        for w in _RIGID_WS:
+            eq = p1_equilibria[("rigid", theta, w)]
             s0 = np.asarray(eq.s0)[np.asarray(eq.valid)]
             assert s0.size == 1
             errs.append(abs(s0[0] - expected))
@@ -209,10 +246,9 @@ def test_cassie_angle_is_90_near_57_deg():
     assert_close(jh.young_from_anti_cassie(jh.anti_cassie_angle(t, 0.25), 0.25), t, atol=1e-10)
 
 
-def test_equilibrium_matches_free_s0_discrete_minimum():
+def test_equilibrium_matches_free_s0_discrete_minimum(p1_equilibria):
     """An interior analytic equilibrium that is stable agrees with the discrete minimum over s0."""
-    scene = jh.Scene("P1")
-    eq = jh.equilibria(scene, jh.HairParams(theta=math.pi / 2, w=1.5, D=2.0))
+    eq = p1_equilibria["free_s0"]  # theta = 90 deg, w = 1.5, D = 2
     stable = np.asarray(eq.stable)
     assert stable.sum() == 1
     s0 = float(np.asarray(eq.s0)[stable][0])
@@ -223,11 +259,10 @@ def test_equilibrium_matches_free_s0_discrete_minimum():
     assert_close(energy, ref.richardson(r1["energy"], r2["energy"]), atol=1e-8, what="F")
 
 
-def test_equilibria_classification_at_known_points():
+def test_equilibria_classification_at_known_points(p1_equilibria):
     """theta = 110 deg, w = 2.25: an unstable maximum near s0 = 1 (the barrier) and a stable
     pinned P1 (Fig. 3b); theta = 70 deg, w = 0.25 is depinned (Fig. 3c, dotted)."""
-    scene = jh.Scene("P1")
-    eq = jh.equilibria(scene, jh.HairParams(theta=110 * DEG, w=2.25, D=2.0))
+    eq = p1_equilibria["pinned_barrier"]  # theta = 110 deg, w = 2.25, D = 2
     valid = np.asarray(eq.valid)
     assert valid.sum() == 2
     stable = np.asarray(eq.stable)[valid]
@@ -235,7 +270,7 @@ def test_equilibria_classification_at_known_points():
     assert stable.tolist() == [True, False] and s0[1] > s0[0]
     assert bool(np.asarray(eq.pinned)[valid][0])
     assert bool(eq.suspended_metastable)
-    eq = jh.equilibria(scene, jh.HairParams(theta=70 * DEG, w=0.25, D=2.0))
+    eq = p1_equilibria["depinned"]  # theta = 70 deg, w = 0.25, D = 2
     valid = np.asarray(eq.valid)
     assert valid.sum() == 1 and not bool(np.asarray(eq.pinned)[valid][0])
     assert not bool(eq.suspended_metastable)
@@ -248,9 +283,12 @@ def test_doublet_boundaries():
     w = jnp.array([0.5, 1.0, 2.0, 3.0])
     unzip = jh.collapse_curve(scene, w, 2.0)
     assert_close(unzip.theta, math.pi / 2, atol=1e-12)
+    # theta and s0 as arrays of the shape of w (the shape does not depend on theta): the same
+    # compiled shape solve as unzip_collapse_curve's below
+    theta, s0 = jnp.full_like(w, 2.0), jnp.full_like(w, 0.3)
     for D in (2.0, 5.0):
-        sh = jh.shape_fixed_s0(scene, jh.HairParams(theta=2.0, w=w, D=D), 0.3)
-        assert_close(sh.psi_tip, jh.shape_fixed_s0(scene, jh.HairParams(2.0, w, 3.0), 0.3).psi_tip)
+        sh = jh.shape_fixed_s0(scene, jh.HairParams(theta=theta, w=w, D=D), s0)
+        assert_close(sh.psi_tip, jh.shape_fixed_s0(scene, jh.HairParams(theta, w, 3.0), s0).psi_tip)
     uc = jh.unzip_collapse_curve(scene, w)
     assert np.all(np.asarray(uc.valid)) and np.all(np.asarray(uc.theta) < math.pi / 2)
     assert np.all(np.diff(np.asarray(uc.theta)) < 0)  # floppier hairs hold U to lower theta
@@ -338,9 +376,11 @@ def test_touching_doublet_is_flagged():
     """A doublet at small spacing whose facing tips would overlap is reported as touching and
     not as an equilibrium; at larger spacing the same state is valid (P2 does not depend on D)."""
     scene = jh.Scene("P2")
-    base = dict(theta=110 * DEG, w=2.5)
-    wide = jh.equilibria(scene, jh.HairParams(D=3.0, **base))
-    narrow = jh.equilibria(scene, jh.HairParams(D=0.3, **base))
+    # float64 scalar arrays, as tests/test_floppy.py passes them: the same compiled program
+    # (shared through the persistent compilation cache)
+    base = dict(theta=jnp.asarray(110 * DEG), w=jnp.asarray(2.5))
+    wide = jh.equilibria(scene, jh.HairParams(D=jnp.asarray(3.0), **base))
+    narrow = jh.equilibria(scene, jh.HairParams(D=jnp.asarray(0.3), **base))
     assert np.asarray(wide.valid).sum() >= 1 and not np.asarray(wide.touching).any()
     assert np.asarray(narrow.touching).any() and not np.asarray(narrow.valid).any()
 

@@ -5,11 +5,13 @@ from __future__ import annotations
 
 import itertools
 import math
+from functools import partial
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import core_rows
 
 import jaxhair as jh
 from jaxhair import analytic as an
@@ -20,23 +22,47 @@ OMEGAS = tuple(math.radians(d) for d in (-30.0, 0.0, 30.0))
 S0S = (0.0, 1e-9, 0.3, 1 - 1e-9, 1.0)
 
 
+# Every F / shape / jax.grad(F) evaluation of this file runs through ONE compiled program per
+# scene: the rows (s0, w, D, omega, theta) of a test are padded to BATCH rows. Compiling the
+# exact core (and its reverse-mode derivative) is what these tests cost, not evaluating it. The
+# P1 checks all use the tilted scene; with omega = 0 it is the untilted scene exactly
+# (Scene.tilted only decides whether omega enters, jaxhair.params.root_angle).
+BATCH = 768
+P1T = jh.Scene("P1", tilted=True)
+
+
+@partial(jax.jit, static_argnums=0)
+def _energy_grad_shape(scene, x):
+    def energy(xi):
+        p = jh.HairParams(theta=xi[4], w=xi[1], D=xi[2], omega=xi[3])
+        return jh.free_energy(scene, p, xi[0]), jh.shape_fixed_s0(scene, p, xi[0])
+
+    # reverse mode (jax.grad), as a user differentiating F would: NaN leaks through masked
+    # branches show up there first
+    (F, sh), g = jax.vmap(jax.value_and_grad(energy, has_aux=True))(x)
+    return F, g, sh
+
+
+def _evaluate(scene, rows):
+    """F, jax.grad(F) in (s0, w, D, omega, theta) (shape (n, 5)) and the Shape, at the rows
+    (s0, w, D, omega, theta), as numpy; one compiled program per scene (padded to BATCH)."""
+    rows = np.atleast_2d(np.asarray(rows, float))
+    n = len(rows)
+    assert n <= BATCH
+    padded = np.concatenate([rows, np.repeat(rows[:1], BATCH - n, axis=0)])
+    F, g, sh = _energy_grad_shape(scene, jnp.asarray(padded))
+    return jax.tree_util.tree_map(lambda a: np.asarray(a)[:n], (F, g, sh))
+
+
 @pytest.mark.parametrize("state", ["P1", "P2"])
 def test_extreme_grid_is_finite_or_flagged(state):
     pts = np.array(list(itertools.product(WS, DS, OMEGAS, S0S)))
     if state == "P2":
         pts[:, 2] = 0.0
-    scene = jh.Scene(state, tilted=state == "P1")
-    s0, w, D, om = (jnp.asarray(pts[:, i]) for i in (3, 0, 1, 2))
-
-    def energy(s0_, w_, D_, om_):
-        return jh.free_energy(scene, jh.HairParams(1.5, w_, D_, om_), s0_)
-
-    p = jh.HairParams(theta=jnp.full(len(pts), 1.5), w=w, D=D, omega=om)
-    sh = jh.shape_fixed_s0(scene, p, s0)
-    F = np.asarray(energy(s0, w, D, om))
-    grads = jax.vmap(jax.grad(energy, argnums=(0, 1, 2, 3)))(s0, w, D, om)
-    grads = np.stack([np.asarray(g) for g in grads], axis=1)
-    ok, reason = np.asarray(sh.ok), np.asarray(sh.reason)
+    scene = P1T if state == "P1" else jh.Scene("P2")
+    rows = np.stack([pts[:, 3], pts[:, 0], pts[:, 1], pts[:, 2], np.full(len(pts), 1.5)], 1)
+    F, grads, sh = _evaluate(scene, rows)
+    ok, reason = sh.ok, sh.reason
     assert ok.mean() > 0.7  # most of this deliberately extreme grid is still solved
     assert np.all(np.isfinite(F[ok])) and np.all(np.isnan(F[~ok]))
     assert np.all(np.isfinite(grads[ok])), pts[ok & ~np.all(np.isfinite(grads), 1)][:5]
@@ -48,17 +74,19 @@ def test_extreme_grid_is_finite_or_flagged(state):
     assert not np.any(reason & an.SHAPE_SATURATED)
 
 
-def test_critical_point_itself_is_regular():
-    """At (90 deg, w0) the equilibrium sits at the F end; the analytic core stays finite."""
+def test_critical_point_itself_is_regular(p1_equilibria):
+    """At (90 deg, w0) the equilibrium sits at the F end; the analytic core stays finite.
+    (F, theta_eq and d theta_eq/d s0 by forward mode from tests/helpers.py's core_rows, the
+    program tests/test_analytic.py compiles for the untilted P1 scene.)"""
     scene = jh.Scene("P1")
-    w0 = float(jh.critical_w(2.0))
-    p = jh.HairParams(theta=math.pi / 2, w=w0, D=2.0)
-    s0 = jnp.array([0.9, 0.99, 0.999999, 1.0])
-    assert np.all(np.isfinite(np.asarray(jh.free_energy(scene, p, s0))))
-    slope = jax.vmap(jax.grad(lambda x: jh.theta_eq(scene, p, x)))(s0)
-    assert np.all(np.isfinite(np.asarray(slope)))
+    w0 = float(jh.critical_w(CRITICAL_D))
+    s0 = np.array([0.9, 0.99, 0.999999, 1.0])
+    values, d_ds0 = core_rows(scene, [(x, w0, CRITICAL_D, 0.0, math.pi / 2) for x in s0])
+    assert np.all(np.isfinite(values[:, 0]))
+    slope = d_ds0[:, 1]
+    assert np.all(np.isfinite(slope))
     assert abs(float(slope[-1])) < 1e-8  # d theta_eq/d s0 = 1/D - w0^2 = 0 there
-    eq = jh.equilibria(scene, p)
+    eq = p1_equilibria["critical"]
     # At the critical point the P1 branch merges with F: any equilibrium reported is the F end
     # itself to rounding (s0 -> 1, F -> 0), never a separate P1 state.
     s0_eq = np.asarray(eq.s0)[np.asarray(eq.valid)]
@@ -67,28 +95,50 @@ def test_critical_point_itself_is_regular():
 
 
 THETAS = tuple(math.radians(d) for d in (1.0, 60.0, 90.0, 120.0, 179.0))
+# (theta, w, D, omega) of the theta-extremes test
+THETA_PTS = np.array(
+    list(
+        itertools.product(
+            THETAS, (1e-3, 0.3, 3.0, 25.0), (0.05, 2.0, 100.0), (-OMEGAS[2], 0.0, OMEGAS[2])
+        )
+    )
+)
+CRITICAL_D = 2.0
 
 
-def test_theta_extremes_energy_equilibria_and_theta_gradient():
+@pytest.fixture(scope="module")
+def p1_equilibria():
+    """The P1 equilibria of this file's tests from ONE jh.equilibria call (one compiled
+    program): the theta-extremes grid, the critical point (90 deg, w0, D = 2) and the float64
+    side of the float32 comparison (bench_extremes' 100 equilibrium points)."""
+    w0 = float(jh.critical_w(CRITICAL_D))
+    f32 = _f32_rounded_inputs(_bench_extremes())
+    m = len(f32["eq_theta"])
+    f32_rows = np.stack([f32["eq_theta"], f32["eq_w"], np.full(m, 2.0), np.zeros(m)], 1)
+    rows = np.concatenate([THETA_PTS, [[math.pi / 2, w0, CRITICAL_D, 0.0]], f32_rows])
+    eq = jh.equilibria(P1T, jh.HairParams(*(jnp.asarray(rows[:, i]) for i in range(4))))
+    eq = jax.tree_util.tree_map(np.asarray, eq)
+    n = len(THETA_PTS)
+    return {
+        "theta_grid": jax.tree_util.tree_map(lambda a: a[:n], eq),
+        "critical": jax.tree_util.tree_map(lambda a: a[n], eq),
+        "f32_sample": jax.tree_util.tree_map(lambda a: a[n + 1 :], eq),
+    }
+
+
+def test_theta_extremes_energy_equilibria_and_theta_gradient(p1_equilibria):
     """theta from 1 to 179 deg on a stiff-to-floppy grid: F(s0) and dF/dtheta are finite
     wherever the shape is ok (dF/dtheta = (1 - s0) sin theta exactly, since the shape does not
     depend on theta); every valid equilibrium slot is finite and every invalid one NaN."""
-    ws, Ds, oms = (1e-3, 0.3, 3.0, 25.0), (0.05, 2.0, 100.0), (-OMEGAS[2], 0.0, OMEGAS[2])
-    pts = np.array(list(itertools.product(THETAS, ws, Ds, oms)))
-    scene = jh.Scene("P1", tilted=True)
-    th, w, D, om = (jnp.asarray(pts[:, i]) for i in range(4))
-    s0 = jnp.full(len(pts), 0.4)
-
-    def energy(th_, w_, D_, om_):
-        return jh.free_energy(scene, jh.HairParams(th_, w_, D_, om_), 0.4)
-
-    ok = np.asarray(jh.shape_fixed_s0(scene, jh.HairParams(th, w, D, om), s0).ok)
-    dth = np.asarray(jax.vmap(jax.grad(energy))(th, w, D, om))
+    pts = THETA_PTS
+    scene = P1T
+    _, g, sh = _evaluate(scene, np.stack([np.full(len(pts), 0.4), *pts[:, [1, 2, 3, 0]].T], 1))
+    ok, dth = sh.ok, g[:, 4]
     assert ok.mean() > 0.6
     # exact up to rounding of O(1) terms: 1e-12
     np.testing.assert_allclose(dth[ok], 0.6 * np.sin(pts[ok, 0]), atol=1e-12)
     assert np.all(dth[~ok] == 0.0)  # jnp.where(ok, F, nan): the NaN branch has zero gradient
-    eq = jh.equilibria(scene, jh.HairParams(th, w, D, om))
+    eq = p1_equilibria["theta_grid"]
     valid = np.asarray(eq.valid)
     assert valid.any()
     for f in ("s0", "energy", "alpha", "psi0", "psi_tip", "dtheta_ds0"):
@@ -96,8 +146,10 @@ def test_theta_extremes_energy_equilibria_and_theta_gradient():
         assert np.all(np.isfinite(v[valid])) and np.all(np.isnan(v[~valid])), f
     # the energies at the equilibria equal free_energy there (same core, independent call)
     i, j = np.nonzero(valid)
-    F = jh.free_energy(scene, jh.HairParams(th[i], w[i], D[i], om[i]), jnp.asarray(eq.s0)[i, j])
-    np.testing.assert_allclose(np.asarray(F), np.asarray(eq.energy)[i, j], atol=1e-12)
+    F, _, _ = _evaluate(
+        scene, np.stack([eq.s0[i, j], pts[i, 1], pts[i, 2], pts[i, 3], pts[i, 0]], 1)
+    )
+    np.testing.assert_allclose(F, np.asarray(eq.energy)[i, j], atol=1e-12)
 
 
 def _near_one_rows(gaps=(1e-10, 1e-12, 1e-14)):
@@ -105,26 +157,25 @@ def _near_one_rows(gaps=(1e-10, 1e-12, 1e-14)):
     for w, gap in itertools.product((16.0, 20.0, 50.0), gaps):
         u = math.log(4.0 / math.sqrt(gap))
         rows.append((w, 1.0 - u / w))
-    return jnp.asarray([r[0] for r in rows]), jnp.asarray([r[1] for r in rows])
+    return np.asarray([r[0] for r in rows]), np.asarray([r[1] for r in rows])
+
+
+def _untilted_rows(s0, w):
+    """Rows (s0, w, D = 2, omega = 0, theta = 1.5) for _evaluate."""
+    n = len(s0)
+    return np.stack([s0, w, np.full(n, 2.0), np.zeros(n), np.full(n, 1.5)], 1)
 
 
 def test_elliptic_parameter_within_1e_12_of_one():
     """s0 chosen so that 1 - m is ~1e-10, 1e-12, 1e-14 (u = w (1 - s0) close to K(m) ~
     ln(4/sqrt(1 - m))): the shape is either ok -- then F and its s0-gradient are finite -- or
     flagged (saturated / no root) with F = NaN and a readable reason."""
-    scene = jh.Scene("P1")
     w, s0 = _near_one_rows()
-    p = jh.HairParams(1.5, w, 2.0)
-    sh = jh.shape_fixed_s0(scene, p, s0)
-    ok, reason = np.asarray(sh.ok), np.asarray(sh.reason)
-    m = np.asarray(sh.k) ** 2
+    F, grads, sh = _evaluate(P1T, _untilted_rows(s0, w))
+    g = grads[:, 0]
+    ok, reason = sh.ok, sh.reason
+    m = sh.k**2
     assert ok.any() and np.all(1.0 - m[ok] < 1e-11)  # these really are next to m = 1
-    F = np.asarray(jh.free_energy(scene, p, s0))
-    g = np.asarray(
-        jax.vmap(jax.grad(lambda x, w_: jh.free_energy(scene, jh.HairParams(1.5, w_, 2.0), x)))(
-            s0, w
-        )
-    )
     assert np.all(np.isfinite(F[ok])) and np.all(np.isfinite(g[ok]))
     assert np.all(np.isnan(F[~ok])) and np.all(g[~ok] == 0.0)
     assert np.all(reason[~ok] & (an.SHAPE_SATURATED | an.SHAPE_NO_ROOT))
@@ -137,19 +188,15 @@ def test_energy_next_to_m_one_is_smooth_or_flagged_imprecise():
     the shape is ok and not flagged, F(s0 +- 1e-6) agrees with the linear prediction from
     dF/ds0 to 1e-9 gamma L (curvature terms are ~1e-12 at this step). Rows at 1 - m ~ 1e-6
     (clean) and 1e-10 .. 1e-14 (flagged where ok)."""
-    scene = jh.Scene("P1")
     w, s0 = _near_one_rows(gaps=(1e-2, 1e-10, 1e-12, 1e-14))
-    p = jh.HairParams(1.5, w, 2.0)
-    sh = jh.shape_fixed_s0(scene, p, s0)
-    clean = np.asarray(sh.ok) & ((np.asarray(sh.reason) & an.SHAPE_IMPRECISE) == 0)
-    F = np.asarray(jh.free_energy(scene, p, s0))
-    Fp = np.asarray(jh.free_energy(scene, p, s0 + 1e-6))
-    Fm = np.asarray(jh.free_energy(scene, p, s0 - 1e-6))
-    g = np.asarray(
-        jax.vmap(jax.grad(lambda x, w_: jh.free_energy(scene, jh.HairParams(1.5, w_, 2.0), x)))(
-            s0, w
-        )
+    # base points and their +-1e-6 neighbours in one batched call
+    n = len(s0)
+    F_all, grads, sh_all = _evaluate(
+        P1T, _untilted_rows(np.concatenate([s0, s0 + 1e-6, s0 - 1e-6]), np.tile(w, 3))
     )
+    F, Fp, Fm = F_all[:n], F_all[n : 2 * n], F_all[2 * n :]
+    g = grads[:n, 0]
+    clean = sh_all.ok[:n] & ((sh_all.reason[:n] & an.SHAPE_IMPRECISE) == 0)
     # Since issue 14, 1 - m is resolved to full relative accuracy (jaxhair.elastica): every row
     # is ok and clean, and F is smooth to 1e-9 also where 1 - m ~ 1e-14 (F once stepped there).
     # (w = 16 with 1 - m ~ 1e-14 asks for s0 < 0: outside the hair, excluded.)
@@ -166,9 +213,11 @@ def _old_style_depinning_misses(scene, s0, D, a):
     theta_eq(s0) is below the smallest reachable Cassie angle."""
     from jaxhair import boundaries as bd
 
-    grid = jnp.geomspace(0.02, 20.0, 48)
-    p = jh.HairParams(jnp.zeros_like(grid), grid, D)
-    sh = jh.shape_fixed_s0(jh.Scene("P1", tilted=True), p, jnp.full_like(grid, s0))
+    grid = np.geomspace(0.02, 20.0, 48)
+    n = grid.size
+    _, _, sh = _evaluate(
+        P1T, np.stack([np.full(n, s0), grid, np.full(n, D), np.zeros(n), np.zeros(n)], 1)
+    )
     ty = bd.young_from_shape_angle(scene, jnp.pi - sh.alpha + sh.psi0, a)
     return np.asarray(sh.alpha - sh.psi_tip - jh.anti_cassie_angle(ty, a))
 
@@ -195,8 +244,8 @@ def test_3d_depinning_finds_cusps_near_zero_young_angle(a_over_dy):
     assert abs(float(curve.w[0]) - float(ref.w)) < 1e-5 * float(ref.w)
     assert 0.0 < float(curve.theta[0]) < math.radians(12.0)
     # the condition holds at the reported point: alpha - psi_tip = anti-Cassie(theta_Y)
-    sh = jh.shape_fixed_s0(jh.Scene("P1", tilted=True), jh.HairParams(0.0, curve.w[0], 2.0), 0.0)
-    resid = float(sh.alpha - sh.psi_tip - jh.anti_cassie_angle(curve.theta[0], a_over_dy))
+    _, _, sh = _evaluate(P1T, [(0.0, float(curve.w[0]), 2.0, 0.0, 0.0)])
+    resid = float(sh.alpha[0] - sh.psi_tip[0] - jh.anti_cassie_angle(curve.theta[0], a_over_dy))
     assert abs(resid) < 1e-7
     old = _old_style_depinning_misses(scene, 0.0, 2.0, a_over_dy)
     fin = np.isfinite(old)
@@ -252,28 +301,95 @@ def test_float32_verdict_warning_is_shown_once():
     assert precision.slope_verdict_reliable(np.array([1e-6]), np.float64).all()
 
 
-def test_float32_core_accuracy_in_subprocess():
-    """The float32 comparison of benchmarks/bench_extremes.py --float32 (child process with
-    JAX_ENABLE_X64=0) reproduces the accuracy stated in EXTREMES.md: theta_eq to 2e-6 rad, F to
-    5e-6 gamma L, equilibria s0 to 5e-6 (twice the measured maxima), no stability verdict
-    flipped away from folds, and the float32 minimiser with loose options converges with energy
-    within 1e-6 of float64."""
-    import json
-    import subprocess
-    import sys
+def _bench_extremes():
+    """benchmarks/bench_extremes.py as a module (its float32 inputs, Hessian helper, child)."""
+    import importlib.util
     from pathlib import Path
 
-    root = Path(__file__).resolve().parents[1]
-    out = root / "benchmarks" / "_test_f32"
-    subprocess.run(
-        [sys.executable, str(root / "benchmarks" / "bench_extremes.py"), "--float32",
-         "--out", str(out)], check=True, capture_output=True,
-    )  # fmt: skip
-    res = json.loads((out / "extremes_float32.json").read_text())["float32"]
-    (out / "extremes_float32.json").unlink()
-    out.rmdir()
-    assert res["child_dtype"] == "float32"
-    assert res["theta_eq_max_abs_err_rad"] < 2e-6 and res["F_max_abs_err"] < 5e-6
-    assert res["eq_s0_max_abs_err"] < 5e-6 and res["eq_stable_disagree"] == 0
-    assert res["min_loose_converged"] == 100 and res["min_loose_energy_max_abs_err"] < 1e-6
-    assert res["hess_minima_band_max"] < 16.0  # precision.HESSIAN_BAND
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_extremes.py"
+    spec = importlib.util.spec_from_file_location("_bench_extremes_for_tests", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_float32_core_accuracy_in_subprocess(p1_equilibria):
+    """The float32 comparison of benchmarks/bench_extremes.py --float32 (its child process with
+    JAX_ENABLE_X64=0, on its inputs) reproduces the accuracy stated in EXTREMES.md: theta_eq to
+    2e-6 rad, F to 5e-6 gamma L, equilibria s0 to 5e-6 (twice the measured maxima), no
+    stability verdict flipped away from folds, the float32 minimiser with loose options
+    converges on all 100 points with energy within 1e-6 of float64, and the smallest Hessian
+    eigenvalue at the float64 minima agrees within the HESSIAN_BAND of 16 eps32 max|H|.
+
+    Only the float32 side runs in a child process (``bench_extremes.py --float32-child``, as
+    ``--float32`` runs it); the float64 side is computed here as ``section_float32`` computes
+    it, with this file's compiled programs for theta_eq / F (the shape, in _evaluate) and the
+    equilibria (the p1_equilibria fixture, whose rows include these), so that only the float32
+    programs, the float64 minimiser and its Hessians are compiled for this test."""
+    import os
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    from jaxhair import discrete as dd
+    from jaxhair import minimise as mm
+
+    bench = _bench_extremes()
+    inp = _f32_rounded_inputs(bench)
+    scene = jh.Scene("P1")
+    mesh = dd.mesh(bench.F32_N)
+    # float64 minima for the Hessian comparison (as section_float32)
+    pm = jh.HairParams(jnp.asarray(inp["eq_theta"]), jnp.asarray(inp["eq_w"]), 2.0)
+    r64 = mm.minimise(scene, pm, mesh)
+    conv = np.asarray(r64.converged)
+    y = np.asarray(r64.y)[conv]
+    inp.update(
+        h_theta=inp["eq_theta"][conv],
+        h_w=inp["eq_w"][conv],
+        h_D=np.full(conv.sum(), 2.0),
+        h_y=y.astype(np.float32).astype(np.float64),
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "in.npz"
+        np.savez(path, **inp)
+        env = dict(os.environ, JAX_ENABLE_X64="0")
+        subprocess.run(
+            [sys.executable, bench.__file__, "--float32-child", str(path)],
+            check=True, env=env, capture_output=True,
+        )  # fmt: skip
+        with np.load(Path(tmp) / "out.npz") as f:
+            o = {k: f[k] for k in f.files}
+    assert str(o["dtype"]) == "float32"
+    # theta_eq and F in float64 at the same (rounded) points: theta_eq = pi - alpha + psi0
+    # where the shape is ok (jaxhair.analytic.theta_eq), from the shape of _evaluate
+    n = len(inp["s0"])
+    F, _, sh = _evaluate(
+        P1T, np.stack([inp["s0"], inp["w"], np.full(n, 2.0), np.zeros(n), inp["theta"]], 1)
+    )
+    teq = np.where(sh.ok, np.pi - sh.alpha + sh.psi0, np.nan)
+    assert np.nanmax(np.abs(o["teq"] - teq)) < 2e-6
+    assert np.nanmax(np.abs(o["F"] - F)) < 5e-6
+    eq = p1_equilibria["f32_sample"]
+    both = np.asarray(eq.valid) & o["eq_valid"]
+    assert both.any()
+    assert np.max(np.abs(o["eq_s0"][both] - np.asarray(eq.s0)[both])) < 5e-6
+    assert np.sum(o["eq_stable"][both] != np.asarray(eq.stable)[both]) == 0
+    fc = o["min_loose_failure"]
+    ok32 = (fc == 0) & conv
+    assert int(np.sum(fc == 0)) == 100 and ok32.any()
+    e64 = np.asarray(r64.energy)
+    assert np.max(np.abs(o["min_loose_energy"][ok32] - e64[ok32])) < 1e-6
+    # Hessian smallest eigenvalue at the float64 minima: float32 against float64
+    pY = jh.HairParams(jnp.asarray(inp["h_theta"]), jnp.asarray(inp["h_w"]), 2.0)
+    e64h, m64h = bench._hessians(scene, mesh, pY, jnp.asarray(inp["h_y"]))
+    band = np.abs(o["h_eig"] - e64h) / (float(np.finfo(np.float32).eps) * m64h)
+    assert np.max(band) < 16.0  # precision.HESSIAN_BAND
+
+
+def _f32_rounded_inputs(bench):
+    """bench_extremes' float32 sample, rounded to float32 (the child sees exactly these)."""
+    inp = bench._f32_inputs()
+    for k in ("w", "s0", "theta", "eq_theta", "eq_w"):
+        inp[k] = inp[k].astype(np.float32).astype(np.float64)
+    return inp

@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
 import jaxhair as jh
 from jaxhair import analytic as an
 from jaxhair import fast_equilibria as fe
+
+
+def _leaf(a, n=16):
+    """A parameter leaf as the fallback of equilibria_fast builds it: float, shape (n,)."""
+    return jnp.broadcast_to(jnp.asarray(a, float), (n,))
 
 
 def test_newton_path_matches_bracketed_solver_on_random_points():
@@ -24,7 +30,14 @@ def test_newton_path_matches_bracketed_solver_on_random_points():
         D=jnp.asarray(rng.uniform(0.5, 4.0, n)),
     )
     scene = jh.Scene("P1")
-    ref = an.equilibria(scene, p)
+    # The reference in two halves of 8 points: equilibria_fast's bracketed fallback pads its
+    # batch to 8 (<= 4 uncertified points here), so both run ONE compiled program of
+    # an.equilibria (compiling it is most of this test's cost).
+    halves = []
+    for i in (0, 8):
+        half = jax.tree_util.tree_map(lambda a, i=i: _leaf(a)[i : i + 8], p)
+        halves.append(an.equilibria(scene, half))
+    ref = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), *halves)
     eq, cert = fe.equilibria_fast(scene, p)
     cert = np.asarray(cert)
     assert cert.mean() >= 0.75

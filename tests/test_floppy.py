@@ -148,11 +148,16 @@ def test_profile_of_a_floppy_hair_is_the_exact_elastica():
             return an.psi_profile(sc, p, s0, x)
 
         h = 1e-6
-        d = (psi(s[1:-1] + h) - psi(s[1:-1] - h)) / (2 * h)
-        first = w**2 * (jnp.cos(sh.alpha - sh.psi_tip) - jnp.cos(sh.alpha - psi(s[1:-1])))
+        # the nodes s and the +-h neighbours of the inner ones in ONE psi_profile call (one
+        # compiled program for all three w; psi_profile is elementwise in s)
+        k = s.size - 2
+        vals = psi(jnp.concatenate([s[1:-1] + h, s[1:-1] - h, s]))
+        psi_s = vals[2 * k :]
+        d = (vals[:k] - vals[k : 2 * k]) / (2 * h)
+        first = w**2 * (jnp.cos(sh.alpha - sh.psi_tip) - jnp.cos(sh.alpha - psi_s[1:-1]))
         assert float(jnp.max(jnp.abs(d**2 / 2 - first))) / w**2 < 1e-8, w
-        assert abs(float(psi(s)[-1] - sh.psi_tip)) < 1e-12
+        assert abs(float(psi_s[-1] - sh.psi_tip)) < 1e-12
         if w < 2:
             sn, cn, dn, _ = jh.ellipj(w * (1 - s), sh.k**2)
             old = sh.alpha - 2 * jnp.arccos(jnp.clip(sh.k * cn / dn, -1, 1))
-            assert float(jnp.max(jnp.abs(psi(s) - old))) < 1e-13
+            assert float(jnp.max(jnp.abs(psi_s - old))) < 1e-13
