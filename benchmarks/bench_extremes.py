@@ -461,14 +461,21 @@ def float32_child(path):
     np.savez(Path(path).with_name("out.npz"), **out)
 
 
-def section_float32():
+def f32_rounded_inputs():
+    """The float32 sample, rounded to float32: the child sees exactly these values, so the
+    float64 side is computed on them too."""
     inp = _f32_inputs()
-    # the float32 child sees these values rounded to float32: compare against exactly those
     for k in ("w", "s0", "theta", "eq_theta", "eq_w"):
         inp[k] = inp[k].astype(np.float32).astype(np.float64)
+    return inp
+
+
+def run_float32_child(inp):
+    """float64 minima for the Hessian comparison (P1 interior minima and end states, N = F32_N),
+    then the float32 child (JAX_ENABLE_X64=0) on ``inp``, which gains the ``h_*`` inputs.
+    Returns the child's outputs, the float64 minimiser result and its converged mask."""
     scene = Scene("P1")
     mesh = dd.mesh(F32_N)
-    # float64 minima for the Hessian comparison: P1 interior minima and end states
     pm = HairParams(jnp.asarray(inp["eq_theta"]), jnp.asarray(inp["eq_w"]), 2.0)
     r64 = mm.minimise(scene, pm, mesh)
     conv = np.asarray(r64.converged)
@@ -488,6 +495,15 @@ def section_float32():
         )
         with np.load(Path(tmp) / "out.npz") as f:
             o = {k: f[k] for k in f.files}
+    return o, r64, conv
+
+
+def section_float32():
+    inp = f32_rounded_inputs()
+    o, r64, conv = run_float32_child(inp)
+    scene = Scene("P1")
+    mesh = dd.mesh(F32_N)
+    pm = HairParams(jnp.asarray(inp["eq_theta"]), jnp.asarray(inp["eq_w"]), 2.0)
     p = HairParams(jnp.asarray(inp["theta"]), jnp.asarray(inp["w"]), 2.0)
     teq = np.asarray(an.theta_eq(scene, p, jnp.asarray(inp["s0"])))
     F = np.asarray(an.free_energy(scene, p, jnp.asarray(inp["s0"])))

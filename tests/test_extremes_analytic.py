@@ -112,7 +112,7 @@ def p1_equilibria():
     program): the theta-extremes grid, the critical point (90 deg, w0, D = 2) and the float64
     side of the float32 comparison (bench_extremes' 100 equilibrium points)."""
     w0 = float(jh.critical_w(CRITICAL_D))
-    f32 = _f32_rounded_inputs(_bench_extremes())
+    f32 = _bench_extremes().f32_rounded_inputs()
     m = len(f32["eq_theta"])
     f32_rows = np.stack([f32["eq_theta"], f32["eq_w"], np.full(m, 2.0), np.zeros(m)], 1)
     rows = np.concatenate([THETA_PTS, [[math.pi / 2, w0, CRITICAL_D, 0.0]], f32_rows])
@@ -326,40 +326,14 @@ def test_float32_core_accuracy_in_subprocess(p1_equilibria):
     it, with this file's compiled programs for theta_eq / F (the shape, in _evaluate) and the
     equilibria (the p1_equilibria fixture, whose rows include these), so that only the float32
     programs, the float64 minimiser and its Hessians are compiled for this test."""
-    import os
-    import subprocess
-    import sys
-    import tempfile
-    from pathlib import Path
 
     from jaxhair import discrete as dd
-    from jaxhair import minimise as mm
 
     bench = _bench_extremes()
-    inp = _f32_rounded_inputs(bench)
+    inp = bench.f32_rounded_inputs()
+    o, r64, conv = bench.run_float32_child(inp)  # inp gains the Hessian inputs h_*
     scene = jh.Scene("P1")
     mesh = dd.mesh(bench.F32_N)
-    # float64 minima for the Hessian comparison (as section_float32)
-    pm = jh.HairParams(jnp.asarray(inp["eq_theta"]), jnp.asarray(inp["eq_w"]), 2.0)
-    r64 = mm.minimise(scene, pm, mesh)
-    conv = np.asarray(r64.converged)
-    y = np.asarray(r64.y)[conv]
-    inp.update(
-        h_theta=inp["eq_theta"][conv],
-        h_w=inp["eq_w"][conv],
-        h_D=np.full(conv.sum(), 2.0),
-        h_y=y.astype(np.float32).astype(np.float64),
-    )
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "in.npz"
-        np.savez(path, **inp)
-        env = dict(os.environ, JAX_ENABLE_X64="0")
-        subprocess.run(
-            [sys.executable, bench.__file__, "--float32-child", str(path)],
-            check=True, env=env, capture_output=True,
-        )  # fmt: skip
-        with np.load(Path(tmp) / "out.npz") as f:
-            o = {k: f[k] for k in f.files}
     assert str(o["dtype"]) == "float32"
     # theta_eq and F in float64 at the same (rounded) points: theta_eq = pi - alpha + psi0
     # where the shape is ok (jaxhair.analytic.theta_eq), from the shape of _evaluate
@@ -385,11 +359,3 @@ def test_float32_core_accuracy_in_subprocess(p1_equilibria):
     e64h, m64h = bench._hessians(scene, mesh, pY, jnp.asarray(inp["h_y"]))
     band = np.abs(o["h_eig"] - e64h) / (float(np.finfo(np.float32).eps) * m64h)
     assert np.max(band) < 16.0  # precision.HESSIAN_BAND
-
-
-def _f32_rounded_inputs(bench):
-    """bench_extremes' float32 sample, rounded to float32 (the child sees exactly these)."""
-    inp = bench._f32_inputs()
-    for k in ("w", "s0", "theta", "eq_theta", "eq_w"):
-        inp[k] = inp[k].astype(np.float32).astype(np.float64)
-    return inp
