@@ -6,6 +6,8 @@ length L, energies in gamma L per hair, angles in radians. jaxhair never enables
 call ``jax.config.update("jax_enable_x64", True)`` for double precision.
 """
 
+import importlib
+
 from jaxhair import (
     analytic,
     batching,
@@ -15,7 +17,6 @@ from jaxhair import (
     closed_forms,
     design,
     discrete,
-    dynamics,
     elastica,
     elliptic,
     extrapolate,
@@ -176,3 +177,14 @@ __all__ = [
     "young_from_anti_cassie",
     "young_from_cassie",
 ]
+
+
+def __getattr__(name):
+    # jaxhair.dynamics imports diffrax (0.4 s of a 1.5 s start-up): it is loaded on first use,
+    # so that `import jaxhair` (and every `jaxhair` command but `dynamics`) does not pay for it
+    if name in _LAZY:
+        return importlib.import_module(f"jaxhair.{name}")
+    raise AttributeError(f"module 'jaxhair' has no attribute {name!r}")
+
+
+_LAZY = ("dynamics",)

@@ -141,48 +141,26 @@ def _discrete_point(scene, p, eq, n_segments):
     """
     import dataclasses
 
-    import jax
-    import jax.numpy as jnp
     import numpy as np
 
-    from jaxhair import discrete, minimise, programs, stability
-    from jaxhair.params import HairParams
+    from jaxhair import discrete, minimise, stability, stored
 
     # under pressure the dry lower part carries the load (psi not linear there): split evenly
     n_lower = n_segments // 2 if scene.pressure else 1
     mesh = discrete.mesh(n_segments, n_lower=n_lower)
-    stable = np.asarray(eq.valid & eq.stable)
+    stable = eq.valid & eq.stable
     s0_start, use_exact = 0.5, False
     if stable.any():
-        energy = np.where(stable, np.asarray(eq.energy), np.inf)
-        energy = np.where(np.asarray(eq.pinned), energy, energy + 1e6)  # pinned ones first
-        s0_start, use_exact = float(np.asarray(eq.s0)[int(np.argmin(energy))]), True
+        energy = np.where(stable, eq.energy, np.inf)
+        energy = np.where(eq.pinned, energy, energy + 1e6)  # pinned ones first
+        s0_start, use_exact = float(eq.s0[int(np.argmin(energy))]), True
     options = dataclasses.replace(minimise.default_options(), hessian_check="none")
-    with_pressure = p.pressure is not None
-
-    def program(theta, w, D, omega, a_over_dy, pressure, s0, exact):
-        """Start, minimise, classify at one point: one stored program (jaxhair.programs)."""
-        q = HairParams(theta, w, D, omega, a_over_dy, pressure if with_pressure else None)
-        y0 = jnp.where(
-            exact,
-            stability.exact_start(scene, q, mesh, s0),
-            discrete.initial_guess(scene, q, mesh, s0),
-        )
-        batch = jax.tree.map(lambda x: x[None], q)
-        res = minimise.minimise_batch(scene, batch, mesh, y0[None], options=options)
-        cl = stability.classify(scene, batch, mesh, res)
-        ob = discrete.observables(y=res.y[0], scene=scene, params=q, mesh=mesh)
-        return {**jax.tree.map(lambda x: x[0], cl._asdict()), "psi_tip": ob.psi_tip}
-
-    zero = jnp.zeros(())
-    args = (p.theta, p.w, p.D, p.omega, p.a_over_dy, p.pressure if with_pressure else zero)
-    args = (*args, jnp.asarray(s0_start), jnp.asarray(use_exact))
-    key = f"cli.point.discrete/{scene!r}/{mesh!r}/{options!r}/{with_pressure}"
-    out = programs.run_stored(key, program, *args)
-    cl = stability.Classification(**{k: out[k] for k in stability.Classification._fields})
+    cl, _, psi_tip = stored.discrete_point(
+        scene, p, mesh, s0_start, exact_start=use_exact, options=options
+    )
     return {
         "state": stability.state_name(cl.state),
-        "psi_tip_deg": _num(out["psi_tip"] / DEG),
+        "psi_tip_deg": _num(psi_tip / DEG),
         "s0": _num(cl.s0),
         "energy": _num(cl.energy),
         "min_eigenvalue": _num(cl.min_eigenvalue),
@@ -203,13 +181,13 @@ def _f_point(args, p, n_segments):
     pressure; discrete block plus the exact values of jaxhair.laplace."""
     import dataclasses
 
-    from jaxhair import laplace, stability, suspended
+    from jaxhair import laplace, stability, stored, suspended
     from jaxhair.params import Scene
 
     scene = Scene("P1", tilted=True, three_d=args.three_d, pressure=args.pressure != 0.0)
     if not scene.pressure:
         p = dataclasses.replace(p, pressure=None)
-    f = suspended.f_state(scene, p, suspended.f_mesh(n_segments))
+    f = stored.f_state(scene, p, suspended.f_mesh(n_segments))
     P, D, om = args.pressure, args.D, args.omega * DEG
     return {
         "discrete": {
@@ -235,25 +213,11 @@ def _f_point(args, p, n_segments):
     }
 
 
-def _stored_equilibria(scene, p):
-    """``analytic.equilibria`` at one point as a stored program (jaxhair.programs): a later
-    ``jaxhair point`` neither traces nor compiles it again (the pressure plays no part in it)."""
-    from jaxhair import analytic, programs
-    from jaxhair.params import HairParams
-
-    def program(theta, w, D, omega, a_over_dy):
-        return analytic.equilibria(scene, HairParams(theta, w, D, omega, a_over_dy))._asdict()
-
-    args = (p.theta, p.w, p.D, p.omega, p.a_over_dy)
-    out = programs.run_stored(f"cli.point.equilibria/{scene!r}", program, *args)
-    return analytic.Equilibria(**out)
-
-
 def cmd_point(args):
     import jax.numpy as jnp
     import numpy as np
 
-    from jaxhair import analytic
+    from jaxhair import analytic, stored
     from jaxhair.params import HairParams, Scene
 
     pressure = args.pressure != 0.0
@@ -270,7 +234,7 @@ def cmd_point(args):
         print(json.dumps(out) if args.json else json.dumps(out, indent=2))
         return
     scene = Scene(args.state, tilted=args.omega != 0.0, three_d=args.three_d)
-    eq = _stored_equilibria(scene, p)
+    eq = stored.equilibria(scene, p)
     rows = []
     for i in np.flatnonzero(np.asarray(eq.valid)):
         rows.append(

@@ -12,11 +12,12 @@ import math
 import os
 from pathlib import Path
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
 import jaxhair
-from jaxhair import analytic, boundaries, discrete, minimise, stability, suspended
+from jaxhair import analytic, boundaries, discrete, programs, stability, stored, suspended
 from jaxhair import pressure as pr
 from jaxhair.params import HairParams, Scene
 
@@ -65,45 +66,64 @@ def _curve_points(curve):
     return np.stack([_deg(curve.theta)[ok], np.asarray(curve.w)[ok]], axis=1)
 
 
+def _boundary_program(state, three_d, n):
+    """Every boundary curve of one state as one traced function of (D, omega, a_over_dy, w_max),
+    for a stored program (:func:`jaxhair.programs.run_stored`): a new process then neither
+    traces nor compiles the boundary solvers again. Returns a dict of arrays."""
+    # P1 always uses the tilted scene (omega may be 0): vertical and inclined figures then share
+    # one compiled program.
+    scene = Scene(state, tilted=state == "P1", three_d=three_d)
+
+    def program(D, omega, a, w_max):
+        out = {}
+        theta_c, w_c, ok = boundaries.critical_point(scene, D, omega, a)
+        out["critical"] = {"theta": theta_c, "w": w_c, "valid": ok}
+        ws = jnp.linspace(0.02, w_max, n)
+        out["P->F"] = boundaries.fold_curve(scene, ws, D, omega, a)._asdict()
+        if state == "P1":
+            s0 = np.concatenate([np.linspace(0.0, 0.98, n - 8), 1 - np.geomspace(0.02, 1e-4, 8)])
+            depin = boundaries.depinning_curve(scene, s0, D, omega, a)
+            out["P1->C (depinning)"] = depin._asdict()
+            w_cusp = jnp.where(depin.valid[0], depin.w[0], 0.02)
+            ws_c = jnp.linspace(w_cusp, w_max, n)
+            out["P1->C (s0->0)"] = boundaries.collapse_curve(scene, ws_c, D, omega, a)._asdict()
+        else:
+            out["P2->U"] = boundaries.collapse_curve(scene, ws, D, 0.0, a)._asdict()
+            out["U->C"] = boundaries.unzip_collapse_curve(scene, ws, a)._asdict()
+        out["F unstable"] = boundaries.suspended_limit(scene, jnp.abs(omega), a)
+        return out
+
+    return program
+
+
 def phase_boundaries(state="P1", D=2.0, omega_deg=0.0, a_over_dy=None, w_max=3.0, n=60):
     """Boundary curves of one state, solved from their defining equations (no grid contouring).
 
     Returns ``{"curves": {name: array (k, 2) of [theta_deg, w]}, "critical_point": ...,
     "cusp": ...}``. Names: ``"P->F"`` (fold), ``"P1->C (s0->0)"``, ``"P1->C (depinning)"``,
     ``"P2->U"``, ``"U->C"``, ``"F unstable"`` (below this theta F is not metastable).
+    The solvers run as one stored program per (state, 2D/3D, n).
     """
     three_d = a_over_dy is not None
     a = 0.0 if a_over_dy is None else float(a_over_dy)
-    # P1 always uses the tilted scene (omega may be 0): vertical and inclined figures then share
-    # one compiled program.
-    scene = Scene(state, tilted=state == "P1", three_d=three_d)
-    omega = omega_deg * DEG
+    args = tuple(jnp.asarray(x, float) for x in (D, omega_deg * DEG, a, w_max))
+    key = f"figures.phase_boundaries/{state}/{three_d}/{n}"
+    raw = programs.run_stored(key, _boundary_program(state, three_d, n), *args)
+    raw = jax.tree.map(np.asarray, raw)
     out = {"curves": {}, "critical_point": None, "cusp": None}
-    theta_c, w_c, ok = boundaries.critical_point(scene, D, omega, a)
-    w_lo = float(w_c) if bool(ok) else 0.05
-    if bool(ok):
-        out["critical_point"] = {"theta_deg": float(_deg(theta_c)), "w": float(w_c)}
-    ws = jnp.asarray(np.linspace(0.02, w_max, n))
-    fold = boundaries.fold_curve(scene, ws, D, omega, a)
-    pts = _curve_points(fold)
-    out["curves"]["P->F"] = pts[pts[:, 1] >= w_lo - 1e-12] if state == "P1" else pts
-    if state == "P1":
-        s0 = jnp.asarray(
-            np.concatenate([np.linspace(0.0, 0.98, n - 8), 1 - np.geomspace(0.02, 1e-4, 8)])
-        )
-        depin = boundaries.depinning_curve(scene, s0, D, omega, a)
-        out["curves"]["P1->C (depinning)"] = _curve_points(depin)
-        if bool(np.asarray(depin.valid)[0]):
-            out["cusp"] = {"theta_deg": float(_deg(depin.theta[0])), "w": float(depin.w[0])}
-        w_cusp = float(depin.w[0]) if bool(np.asarray(depin.valid)[0]) else 0.02
-        ws_c = jnp.asarray(np.linspace(w_cusp, w_max, n))
-        out["curves"]["P1->C (s0->0)"] = _curve_points(
-            boundaries.collapse_curve(scene, ws_c, D, omega, a)
-        )
-    else:
-        out["curves"]["P2->U"] = _curve_points(boundaries.collapse_curve(scene, ws, D, 0.0, a))
-        out["curves"]["U->C"] = _curve_points(boundaries.unzip_collapse_curve(scene, ws, a))
-    f_line = float(_deg(boundaries.suspended_limit(scene, abs(omega), a)))
+    crit = raw.pop("critical")
+    w_lo = float(crit["w"]) if bool(crit["valid"]) else 0.05
+    if bool(crit["valid"]):
+        out["critical_point"] = {"theta_deg": float(_deg(crit["theta"])), "w": float(crit["w"])}
+    f_line = float(_deg(raw.pop("F unstable")))
+    for name, curve in raw.items():
+        pts = _curve_points(boundaries.Curve(**curve))
+        if name == "P->F" and state == "P1":
+            pts = pts[pts[:, 1] >= w_lo - 1e-12]
+        out["curves"][name] = pts
+    if state == "P1" and bool(raw["P1->C (depinning)"]["valid"][0]):
+        depin = raw["P1->C (depinning)"]
+        out["cusp"] = {"theta_deg": float(_deg(depin["theta"][0])), "w": float(depin["w"][0])}
     out["curves"]["F unstable"] = np.array([[f_line, 0.0], [f_line, w_max]])
     return out
 
@@ -183,11 +203,11 @@ def hair_profile_points(state, theta, w, D, omega=0.0, s0=None, n=120):
     scene = Scene(state, tilted=state == "P1")
     p = HairParams(theta=jnp.asarray(theta), w=jnp.asarray(w), D=jnp.asarray(D), omega=omega)
     if s0 is None:
-        eq = analytic.equilibria(scene, p)
-        good = np.asarray(eq.stable & eq.pinned)
+        eq = stored.equilibria(scene, p)
+        good = eq.stable & eq.pinned
         if not good.any():
             return None
-        s0 = float(np.asarray(eq.s0)[good][0])
+        s0 = float(eq.s0[good][0])
     s = jnp.linspace(0.0, 1.0, n)
     psi = analytic.psi_profile(scene, p, s0, s)
     x, z = (np.asarray(a) for a in analytic.hair_curve(psi, s))
@@ -223,32 +243,29 @@ def pressure_profile_points(state, theta, w, D, omega=0.0, pressure=0.1, n_segme
     )  # fmt: skip
     if state == "F":
         mesh = suspended.f_mesh(n_segments)
-        f = suspended.f_state(scene, p, mesh)
-        y, name, meta = f.y, "F", bool(f.metastable)
+        f = stored.f_state(scene, p, mesh)
+        y, name, meta, psi_tip = f.y, "F", bool(f.metastable), f.psi_tip
     else:
         mesh = discrete.mesh(n_segments, n_lower=n_segments // 2)
-        eq = analytic.equilibria(Scene("P1", tilted=True), p)
-        good = np.asarray(eq.stable & eq.pinned & eq.valid)
-        s0 = float(np.asarray(eq.s0)[good][0]) if good.any() else 0.9
-        y0 = stability.exact_start(scene, p, mesh, s0)
-        res = minimise.minimise(scene, p, mesh, y0)
-        cl = stability.classify(scene, p, mesh, res)
-        y, name, meta = res.y, stability.state_name(cl.state), bool(cl.metastable)
-    x, z = (np.asarray(a) for a in discrete.rule_positions(y=y, scene=scene, params=p, mesh=mesh))
+        eq = stored.equilibria(Scene("P1", tilted=True), p)
+        good = eq.stable & eq.pinned & eq.valid
+        s0 = float(eq.s0[good][0]) if good.any() else 0.9
+        cl, y, psi_tip = stored.discrete_point(scene, p, mesh, s0)
+        name, meta = stability.state_name(cl.state), bool(cl.metastable)
+    x, z, s0_found = stored.profile(scene, p, mesh, y)
     n1 = mesh.n_lower
     hairs = [(j * D + x, z) for j in range(3)]
     interface = []
     for j in range(3):
         ax_, az_ = pr.arc_points(j * D + x[-1], z[-1], (j + 1) * D + x[n1], z[n1], pressure)
         interface.append((np.asarray(ax_), np.asarray(az_)))
-    ob = discrete.observables(y=y, scene=scene, params=p, mesh=mesh)
     return {
         "hairs": hairs,
         "interface": interface,
-        "s0": float(ob.s0),
+        "s0": float(s0_found),
         "state": name,
         "metastable": meta,
-        "psi_tip": float(ob.psi_tip),
+        "psi_tip": float(psi_tip),
     }
 
 

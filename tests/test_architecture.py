@@ -54,14 +54,16 @@ LAYERS = {
     "sweep": 8,
     "design": 8,
     "suspended": 8,  # discrete F state (discrete, laplace, stability)
-    # 9-12: figures, the dynamics' figures and films, the paper's reproduction, the command line
-    "figures": 9,
-    "dynamics_plot": 10,
-    "reproduce": 11,
-    "cli": 12,
-    "__main__": 13,
+    # 9: the drivers' one-point computations as stored programs
+    "stored": 9,
+    # 10-13: figures, the dynamics' figures and films, the paper's reproduction, the command line
+    "figures": 10,
+    "dynamics_plot": 11,
+    "reproduce": 12,
+    "cli": 13,
+    "__main__": 14,
 }
-DRIVERS = {"sweep", "design", "figures", "dynamics_plot", "reproduce", "cli", "__main__"}
+DRIVERS = {"sweep", "design", "stored", "figures", "dynamics_plot", "reproduce", "cli", "__main__"}
 
 
 def _modules():
@@ -185,9 +187,25 @@ def test_init_only_reexports():
         if isinstance(n, ast.Expr) and isinstance(n.value, ast.Constant):
             continue  # the docstring
         names = [getattr(t, "id", None) for t in getattr(n, "targets", [])]
-        if isinstance(n, ast.Assign) and names in (["__all__"], ["__version__"]):
+        if isinstance(n, ast.Assign) and names in (["__all__"], ["__version__"], ["_LAZY"]):
             continue
+        if isinstance(n, ast.FunctionDef) and n.name == "__getattr__":
+            continue  # the lazy re-export of jaxhair.dynamics (PEP 562), checked below
         raise AssertionError(f"__init__.py:{n.lineno}: not a re-export ({ast.dump(n)[:60]})")
+
+
+def test_dynamics_is_loaded_lazily():
+    """``import jaxhair`` does not import diffrax (start-up time); ``jaxhair.dynamics`` still
+    resolves, as an attribute and in ``__all__``."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, jaxhair; assert 'diffrax' not in sys.modules, 'diffrax imported'; "
+        "assert jaxhair.dynamics.__name__ == 'jaxhair.dynamics'; assert 'diffrax' in sys.modules; "
+        "assert 'dynamics' in jaxhair.__all__"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
 
 
 def test_public_api_and_old_paths_resolve():

@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxhair import analytic, cli, closed_forms
+from jaxhair import analytic, cli, closed_forms, stored
 from jaxhair.params import HairParams, Scene
 
 
@@ -224,11 +224,12 @@ def test_phase_writes_png_and_data(phase_run, point_json):
     np.testing.assert_allclose(theta_deg, np.linspace(50, 130, 5))
     assert pm.any() and not pm.all()
     # every verdict against the root-solving analytic core (degrees -> radians done right):
-    # analytic.equilibria in the stored program that `point` compiled (fixture point_json;
-    # its rows are checked against theta_eq and free_energy above), not the sweep's grid
+    # analytic.equilibria in the stored program that `point` ran (jaxhair.stored; fixture
+    # point_json; its rows are checked against theta_eq and free_energy above), not the sweep's
+    # grid
     for i, j in np.ndindex(pm.shape):
         p = point_params(math.radians(theta_deg[j]), w[i])
-        eq = cli._stored_equilibria(Scene("P1"), p)
+        eq = stored.equilibria(Scene("P1"), p)
         assert pm[i, j] == bool(np.any(np.asarray(eq.stable & eq.pinned))), (i, j)
 
 
