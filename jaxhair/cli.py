@@ -129,6 +129,18 @@ def _num(x):
     return x if math.isfinite(x) else None
 
 
+def _discrete_setup(scene, n_segments):
+    """Mesh and solver options of `point`'s discrete block."""
+    import dataclasses
+
+    from jaxhair import discrete, minimise
+
+    # under pressure the dry lower part carries the load (psi not linear there): split evenly
+    n_lower = n_segments // 2 if scene.pressure else 1
+    mesh = discrete.mesh(n_segments, n_lower=n_lower)
+    return mesh, dataclasses.replace(minimise.default_options(), hessian_check="none")
+
+
 def _discrete_point(scene, p, eq, n_segments):
     """Minimise the discrete energy at one point, warm-started from the analytic solution, and
     classify the result (jaxhair.stability: Hessian on the free variables, KKT test at a bound,
@@ -139,22 +151,17 @@ def _discrete_point(scene, p, eq, n_segments):
     straight hair at s0 = 0.5 (it slides to F or C). ``min_eigenvalue`` is the smallest
     eigenvalue of the Hessian on the free variables (s0, q) [gamma L] (jaxhair.stability).
     """
-    import dataclasses
-
     import numpy as np
 
-    from jaxhair import discrete, minimise, stability, stored
+    from jaxhair import stability, stored
 
-    # under pressure the dry lower part carries the load (psi not linear there): split evenly
-    n_lower = n_segments // 2 if scene.pressure else 1
-    mesh = discrete.mesh(n_segments, n_lower=n_lower)
+    mesh, options = _discrete_setup(scene, n_segments)
     stable = eq.valid & eq.stable
     s0_start, use_exact = 0.5, False
     if stable.any():
         energy = np.where(stable, eq.energy, np.inf)
         energy = np.where(eq.pinned, energy, energy + 1e6)  # pinned ones first
         s0_start, use_exact = float(eq.s0[int(np.argmin(energy))]), True
-    options = dataclasses.replace(minimise.default_options(), hessian_check="none")
     cl, _, psi_tip = stored.discrete_point(
         scene, p, mesh, s0_start, exact_start=use_exact, options=options
     )
@@ -214,6 +221,9 @@ def _f_point(args, p, n_segments):
 
 
 def cmd_point(args):
+    import dataclasses
+    from concurrent.futures import ThreadPoolExecutor
+
     import jax.numpy as jnp
     import numpy as np
 
@@ -234,7 +244,15 @@ def cmd_point(args):
         print(json.dumps(out) if args.json else json.dumps(out, indent=2))
         return
     scene = Scene(args.state, tilted=args.omega != 0.0, three_d=args.three_d)
-    eq = stored.equilibria(scene, p)
+    # under pressure the analytic core has no pressure: its rows only warm-start the minimiser
+    scene_d = dataclasses.replace(scene, tilted=True, pressure=True) if pressure else scene
+    # the discrete program does not depend on the exact core's answer (its start is a traced
+    # input): it is compiled (or loaded) in a second thread while the exact core runs
+    mesh, options = _discrete_setup(scene_d, args.n)
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        ready = pool.submit(stored.prepare_discrete_point, scene_d, p, mesh, options=options)
+        eq = stored.equilibria(scene, p)
+        ready.result()
     rows = []
     for i in np.flatnonzero(np.asarray(eq.valid)):
         rows.append(
@@ -247,11 +265,8 @@ def cmd_point(args):
                 "pinned": bool(eq.pinned[i]),
             }
         )
-    if pressure:  # the analytic core has no pressure: its rows only warm-start the minimiser
-        import dataclasses
-
-        scene_p = dataclasses.replace(scene, tilted=True, pressure=True)
-        found = _discrete_point(scene_p, p, eq, args.n)
+    found = _discrete_point(scene_d, p, eq, args.n)
+    if pressure:
         out = {
             "analytic_zero_pressure": rows,
             "pressure": args.pressure,
@@ -260,7 +275,6 @@ def cmd_point(args):
             "F": _f_point(args, p, args.n),
         }
     else:
-        found = _discrete_point(scene, p, eq, args.n)
         out = {
             "analytic": rows,
             # false (with the reason) where an equilibrium could not be computed: never a
@@ -288,6 +302,7 @@ def _parse_grid(text):
 
 def cmd_phase(args):
     import shutil
+    from concurrent.futures import ThreadPoolExecutor
 
     import matplotlib
 
@@ -306,6 +321,12 @@ def cmd_phase(args):
     a = args.a_over_dy if args.three_d else 0.0
     stem = Path(str(Path(args.out).with_suffix("")))
     chunks = Path(args.chunks) if args.chunks else stem.parent / f".{stem.name}.chunks"
+    # the boundary curves (one stored program: loading and running it take seconds) are solved
+    # in a second thread while the sweep runs: XLA releases the GIL, and the two share no state
+    pool = ThreadPoolExecutor(max_workers=1)
+    future = pool.submit(
+        phase_boundaries, args.state, args.D, args.omega, a if args.three_d else None, args.w_max
+    )
     try:
         verdict = sweep.sweep(
             scene,
@@ -323,9 +344,9 @@ def cmd_phase(args):
     except ValueError as err:  # a --chunks directory of another sweep
         print(f"jaxhair: error: --chunks: {err}", file=sys.stderr)
         return 2
-    curves = phase_boundaries(
-        args.state, args.D, args.omega, a if args.three_d else None, args.w_max
-    )
+    finally:
+        pool.shutdown(wait=True)
+    curves = future.result()
     if args.pressure != 0.0:  # the F lines under pressure over the zero-pressure map
         extra = {"curves": {}}
         _pressure_lines(args, extra)

@@ -25,7 +25,7 @@ import jax
 
 from jaxhair.runtime import cache_dir
 
-__all__ = ["run_stored", "store_dir"]
+__all__ = ["compile_stored", "run_stored", "store_dir"]
 
 _MEMORY: dict[str, object] = {}
 
@@ -82,22 +82,34 @@ def _save(path: Path, exported) -> None:
         pass  # read-only store: the program still runs, it is just not kept
 
 
+def _stored(key: str, fun, args):
+    """The jitted call of the stored program for these argument shapes (memoised per process;
+    its executable lives in JAX's own caches, which ``jax.clear_caches()`` releases)."""
+    name = _file_key(key, args)
+    call = _MEMORY.get(name)
+    if call is None:
+        folder = store_dir()
+        path = None if folder is None else folder / f"{name}.jaxexport"
+        exported = _load(path) if path is not None and path.exists() else None
+        if exported is None:
+            exported = jax.export.export(jax.jit(fun))(*args)
+            if path is not None:
+                _save(path, exported)
+        call = _MEMORY[name] = jax.jit(exported.call)
+    return call
+
+
+def compile_stored(key: str, fun, *args) -> None:
+    """Compile (or load from the persistent cache) the program that :func:`run_stored` runs for
+    these argument shapes, without running it: e.g. in a second thread while something else
+    runs (XLA compiles and loads executables without holding the GIL)."""
+    _stored(key, fun, args).lower(*args).compile()
+
+
 def run_stored(key: str, fun, *args):
     """``jax.jit(fun)(*args)``, through the program store.
 
     ``key`` must name ``fun`` together with every static choice baked into it (state, mesh size,
     options); shapes and dtypes of ``args`` are added to it here. Returns what ``fun`` returns.
     """
-    name = _file_key(key, args)
-    exported = _MEMORY.get(name)
-    if exported is None:
-        folder = store_dir()
-        path = None if folder is None else folder / f"{name}.jaxexport"
-        if path is not None and path.exists():
-            exported = _load(path)
-        if exported is None:
-            exported = jax.export.export(jax.jit(fun))(*args)
-            if path is not None:
-                _save(path, exported)
-        _MEMORY[name] = exported
-    return exported.call(*args)
+    return _stored(key, fun, args)(*args)

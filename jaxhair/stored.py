@@ -22,7 +22,7 @@ import numpy as np
 from jaxhair import analytic, discrete, minimise, programs, stability, suspended
 from jaxhair.params import HairParams, Scene
 
-__all__ = ["discrete_point", "equilibria", "f_state", "profile"]
+__all__ = ["discrete_point", "equilibria", "f_state", "prepare_discrete_point", "profile"]
 
 _FIELDS = ("theta", "w", "D", "omega", "a_over_dy")
 
@@ -74,21 +74,7 @@ def f_state(scene: Scene, params: HairParams, mesh: discrete.Mesh) -> suspended.
     return suspended.FState(**_host(out))
 
 
-def discrete_point(
-    scene: Scene,
-    params: HairParams,
-    mesh: discrete.Mesh,
-    s0_start,
-    *,
-    exact_start: bool = True,
-    options: minimise.SolverOptions | None = None,
-):
-    """Start, minimise and classify the discrete model at one point (scalar ``params``), as one
-    stored program. The start is :func:`jaxhair.stability.exact_start` at ``s0_start`` if
-    ``exact_start`` (the exact fixed-s0 shape), else :func:`jaxhair.discrete.initial_guess`.
-    Returns ``(Classification, y, psi_tip)`` with numpy fields: the verdict, the found variables
-    and their tip angle [rad]."""
-    options = minimise.default_options() if options is None else options
+def _discrete_program(scene: Scene, mesh: discrete.Mesh, options: minimise.SolverOptions):
     with_pressure = scene.pressure
 
     def program(*leaves):
@@ -106,11 +92,48 @@ def discrete_point(
         out = jax.tree.map(lambda x: x[0], cl._asdict())
         return {**out, "y": res.y[0], "psi_tip": ob.psi_tip}
 
-    args = (*_leaves(params, with_pressure), jnp.asarray(s0_start, float), jnp.asarray(exact_start))
-    key = f"stored.discrete_point/{scene!r}/{mesh!r}/{options!r}"
+    return f"stored.discrete_point/{scene!r}/{mesh!r}/{options!r}", program
+
+
+def _discrete_args(scene, params, s0_start, exact_start):
+    leaves = _leaves(params, scene.pressure)
+    return (*leaves, jnp.asarray(s0_start, float), jnp.asarray(exact_start))
+
+
+def discrete_point(
+    scene: Scene,
+    params: HairParams,
+    mesh: discrete.Mesh,
+    s0_start,
+    *,
+    exact_start: bool = True,
+    options: minimise.SolverOptions | None = None,
+):
+    """Start, minimise and classify the discrete model at one point (scalar ``params``), as one
+    stored program. The start is :func:`jaxhair.stability.exact_start` at ``s0_start`` if
+    ``exact_start`` (the exact fixed-s0 shape), else :func:`jaxhair.discrete.initial_guess`.
+    Returns ``(Classification, y, psi_tip)`` with numpy fields: the verdict, the found variables
+    and their tip angle [rad]."""
+    options = minimise.default_options() if options is None else options
+    key, program = _discrete_program(scene, mesh, options)
+    args = _discrete_args(scene, params, s0_start, exact_start)
     out = _host(programs.run_stored(key, program, *args))
     y, psi_tip = out.pop("y"), out.pop("psi_tip")
     return stability.Classification(**out), y, psi_tip
+
+
+def prepare_discrete_point(
+    scene: Scene,
+    params: HairParams,
+    mesh: discrete.Mesh,
+    *,
+    options: minimise.SolverOptions | None = None,
+) -> None:
+    """Compile (or load) the program of :func:`discrete_point` for these shapes without running
+    it: the command line does this in a second thread while the exact core computes the start."""
+    options = minimise.default_options() if options is None else options
+    key, program = _discrete_program(scene, mesh, options)
+    programs.compile_stored(key, program, *_discrete_args(scene, params, 0.5, True))
 
 
 def profile(scene: Scene, params: HairParams, mesh: discrete.Mesh, y):
