@@ -57,10 +57,6 @@ def _check_common(args):
         _require("--pressure", pressure, -lim, lim, f"({-lim:.6g}, {lim:.6g}) (|P| D / 2 < 1)")
         if pressure != 0.0 and getattr(args, "state", None) == "P2":
             raise _InputError("--pressure must be 0 for --state P2 (pressure: P1 and F only)")
-        if pressure != 0.0 and getattr(args, "discrete", False):
-            raise _InputError(
-                "--pressure must be 0 with --discrete (the discrete sweep has no pressure yet)"
-            )
 
 
 def _setup_jax():
@@ -337,6 +333,7 @@ def cmd_phase(args):
             a,
             discrete=args.discrete,
             n_segments=args.n,
+            pressure=args.pressure if args.discrete else 0.0,
             out_dir=chunks,
             chunk=args.chunk,
             progress=not args.quiet,
@@ -354,7 +351,10 @@ def cmd_phase(args):
             extra["curves"].pop("F->P (tip depinning)")
         )
     fig, ax = plt.subplots(figsize=(6.4, 4.8))
-    code = verdict["partial_metastable"] * 1 + verdict["suspended_metastable"] * 2
+    # under pressure the discrete verdicts are the map (the exact core has no pressure)
+    on_discrete = args.discrete and args.pressure != 0.0
+    shade = "discrete_" if on_discrete else ""
+    code = verdict[shade + "partial_metastable"] * 1 + verdict[shade + "suspended_metastable"] * 2
     ax.contourf(
         theta_deg,
         w,
@@ -369,7 +369,9 @@ def cmd_phase(args):
         bad = ~np.asarray(verdict["complete"], bool)
         ax.plot(tt[bad], ww[bad], "x", color="k", ms=4, label="analytic incomplete")
     title = f"{args.state} metastability (blue: {args.state}, red: F, purple: both)"
-    if args.pressure != 0.0:
+    if on_discrete:
+        title += f"\ndiscrete map at P = {args.pressure:g}; lines: P = 0 and F->P at P"
+    elif args.pressure != 0.0:
         title += f"\nmap at P = 0; F->P line at P = {args.pressure:g}"
     data = {"theta_deg": theta_deg, "w": w, **verdict, "curves": curves["curves"]}
     keys = ("state", "D", "omega", "three_d", "a_over_dy", "pressure")
@@ -378,7 +380,14 @@ def cmd_phase(args):
     params.update(w_max=args.w_max, source="analytic verdict grid + analytic boundaries")
     # the "outcome" arrays (and "discrete_outcome") are state codes: where the system is or goes
     params.update(outcome_names={str(c): results.state_name(c) for c in range(8)})
-    if args.discrete:
+    if on_discrete:
+        params.update(
+            n_segments=args.n,
+            source="discrete verdicts under pressure (jaxhair.sweep, F from jaxhair.suspended), "
+            "analytic verdict grid and boundaries at P = 0, F->P line at P (jaxhair.laplace)",
+            n_devices=verdict.info["n_devices"],
+        )
+    elif args.discrete:
         ana = verdict["partial_metastable"]
         dis = verdict["discrete_partial_metastable"]
         tt, ww = np.meshgrid(theta_deg, w)

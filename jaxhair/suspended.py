@@ -25,11 +25,11 @@ import jax.numpy as jnp
 from jaxhair import discrete, laplace, stability
 from jaxhair.params import HairParams, Scene, pressure_value, root_angle
 
-__all__ = ["FState", "f_mesh", "f_start", "f_state"]
+__all__ = ["N_NEWTON", "FState", "f_mesh", "f_start", "f_state"]
 
 # Newton steps from the exact elastica: the discrete F differs from it by O(h^2), well inside
 # Newton's quadratic basin; 12 steps reach rounding from much further away.
-_N_NEWTON = 12
+N_NEWTON = 12  # Newton steps of f_state (fixed: one compiled program for every point)
 _GTOL = 1e-9
 
 
@@ -107,7 +107,7 @@ def f_state(scene: Scene, params: HairParams, mesh: discrete.Mesh, y0=None) -> F
     def body(_, q):
         return q - jnp.linalg.solve(hess(q), grad(q))
 
-    q = jax.lax.fori_loop(0, _N_NEWTON, body, y0[1 : 1 + n1])
+    q = jax.lax.fori_loop(0, N_NEWTON, body, y0[1 : 1 + n1])
     y = jnp.concatenate([head, q, tail])
     gn = jnp.linalg.norm(grad(q))
     st = stability.free_hessian(y=y, scene=scene, params=params, mesh=mesh)

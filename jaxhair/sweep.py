@@ -28,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxhair import discrete as discrete_mod
-from jaxhair import minimise, stability
+from jaxhair import minimise, results, stability, suspended
 from jaxhair.minimise import default_options
 from jaxhair.params import (
     HairParams,
@@ -105,7 +105,48 @@ def _discrete_verdicts(scene, mesh, options, starts, end_tol, device_mesh, p):
     pk = jax.tree.map(lambda a: np.repeat(a, K).reshape(-1, K), p)
     cl = stability.classify(scene, pk, mesh, _Runs(**runs), end_tol=end_tol)
     cl = jax.tree.map(np.asarray, cl)
+    if scene.pressure:
+        cl = _with_f_state(scene, mesh, p, cl)
     return stability.best_over_starts(cl), n_used
+
+
+@partial(jax.jit, static_argnums=(0, 1))
+def _f_states(scene, n_segments, p):
+    return jax.vmap(lambda q: suspended.f_state(scene, q, suspended.f_mesh(n_segments)))(p)
+
+
+def _with_f_state(scene, mesh, p, cl):
+    """Under pressure the F configuration is no stationary start (the tip load bends the hairs,
+    and beyond Euler's w_B buckles them): its column of ``cl`` is replaced by the discrete F state
+    itself (:func:`jaxhair.suspended.f_state`, Newton on the lower curvatures at s0 = 1 with the
+    same number of segments), in the classification's terms. F counts as found (state F) where
+    it converged, does not buckle and no arc crosses a hair; its KKT multiplier, pinning and
+    reason are the F state's."""
+    f = jax.tree.map(np.asarray, _f_states(scene, mesh.n_lower + mesh.n_upper, p))
+    found = f.converged & (f.min_eigenvalue > 0) & (f.reason != stability.HAIRS_TOUCH)
+    interior = stability.STATE_P1
+    f_col = stability.Classification(
+        state=np.where(found, stability.STATE_F, stability.STATE_NONE).astype(np.int32),
+        metastable=f.metastable,
+        min_eigenvalue=f.min_eigenvalue,
+        kkt_multiplier=f.kkt_multiplier,
+        stiffness=np.full_like(f.energy, np.nan),
+        pinned=f.pinned,
+        reason=f.reason,
+        s0=np.ones_like(f.energy),
+        energy=f.energy,
+        converged=f.converged,
+        iterations=np.full(f.energy.shape, suspended.N_NEWTON, np.int32),
+        failure=np.where(f.converged, 0, stability.NOT_CONVERGED).astype(np.int32),
+        outcome=np.asarray(results.outcome(stability.STATE_F, f.reason, interior), np.int32),
+    )
+
+    def put(col, a):
+        a = np.array(a)
+        a[..., -1] = col
+        return a
+
+    return jax.tree.map(put, f_col, cl)
 
 
 def _analytic_block(scene, n_s0, replicated, batched):
@@ -330,15 +371,18 @@ def _compute_chunk(cfg, device_mesh, theta, w_rows, dtype):
     if cfg["discrete"]:
         n_theta = len(theta)
         grid = lambda a: np.repeat(a[:n], n_theta).astype(dtype)  # noqa: E731
+        P = cfg["pressure"]
         p = HairParams(
             theta=np.tile(theta, n).astype(dtype),
             w=grid(w_pad),
             D=grid(rows[1]),
             omega=grid(rows[2]),
             a_over_dy=grid(rows[3]),
+            pressure=grid(full(P)) if P != 0.0 else None,
         )
+        sc = dataclasses.replace(scene, tilted=True, pressure=True) if P != 0.0 else scene
         dv, n_used = _discrete_verdicts(
-            scene, cfg["mesh"], cfg["options"], cfg["starts"], cfg["end_tol"], device_mesh, p
+            sc, cfg["mesh"], cfg["options"], cfg["starts"], cfg["end_tol"], device_mesh, p
         )
         for k, v in dv._asdict().items():
             part[DISCRETE_PREFIX + k] = np.asarray(v).reshape(n, n_theta)
@@ -358,6 +402,7 @@ def sweep(
     options=None,
     starts=None,
     end_tol: float = 1e-8,
+    pressure: float = 0.0,
     chunk: int = 16,
     out_dir=None,
     progress: bool = True,
@@ -375,6 +420,13 @@ def sweep(
     :class:`jaxhair.stability.DiscreteVerdict`). D, omega [rad] and a_over_dy are scalars;
     ``options`` is a :class:`jaxhair.minimise.SolverOptions` (``hessian_check`` and ``end_tol``
     are set as stability does).
+
+    ``pressure`` (P = p L / gamma, default 0; P1 scenes with ``discrete=True`` only): the
+    discrete verdicts are those of the model under Laplace pressure (``Scene(pressure=True)``:
+    arcs of radius 1/P, the -P x area term; mesh ``discrete.mesh(n_segments,
+    n_lower=n_segments // 2)``, whose dry lower part carries the tip load), at every point from
+    the same starts and the F configuration. The analytic fields stay the zero-pressure ones (the
+    exact core has no pressure; its F lines under pressure are :mod:`jaxhair.laplace`).
 
     Work proceeds in chunks of ``chunk`` w rows (a progress bar on stderr counts them). Each
     chunk is sharded across ``devices`` (default: all local devices) by :func:`sharded_call`;
@@ -404,6 +456,17 @@ def sweep(
     validate_params(scene, HairParams(theta, w, D, omega, a_over_dy))
     if discrete:
         check_segments(n_segments)
+    pressure = float(pressure)
+    if pressure != 0.0:
+        if not discrete or scene.state != "P1":
+            raise ValueError(
+                f"pressure = {pressure:g} needs discrete=True and a P1 scene (the exact core has "
+                "no pressure; the doublet is not modelled under pressure)"
+            )
+        validate_params(
+            dataclasses.replace(scene, tilted=True, pressure=True),
+            HairParams(theta[:1], w[:1], D, omega, a_over_dy, pressure),
+        )
     chunk = int(chunk)
     if chunk < 1:
         raise ValueError(f"chunk = {chunk} must be >= 1")
@@ -419,6 +482,11 @@ def sweep(
     config = _config(
         scene, theta, w, D, omega, a_over_dy, discrete, n_segments, chunk, n_s0, options, starts
     )
+    if pressure != 0.0:  # (absent at P = 0, so that chunks of earlier sweeps stay readable)
+        config["pressure"] = pressure
+    if discrete:
+        n_lower = int(n_segments) // 2 if pressure != 0.0 else 1
+        rod_mesh = discrete_mod.mesh(int(n_segments), n_lower=n_lower)
     cfg = {
         "scene": scene,
         "chunk": chunk,
@@ -427,7 +495,8 @@ def sweep(
         "omega": float(omega),
         "a": float(a_over_dy),
         "discrete": bool(discrete),
-        "mesh": discrete_mod.mesh(int(n_segments)) if discrete else None,
+        "mesh": rod_mesh if discrete else None,
+        "pressure": pressure,
         "options": options,
         "starts": starts,
         "end_tol": float(end_tol),

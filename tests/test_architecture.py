@@ -50,18 +50,19 @@ LAYERS = {
     "extrapolate": 7,
     # the overdamped flow of the chain energy (diffrax)
     "dynamics": 7,
-    # 8: drivers: sweeps and designs
-    "sweep": 8,
-    "design": 8,
-    "suspended": 8,  # discrete F state (discrete, laplace, stability)
-    # 9: the drivers' one-point computations as stored programs
-    "stored": 9,
-    # 10-13: figures, the dynamics' figures and films, the paper's reproduction, the command line
-    "figures": 10,
-    "dynamics_plot": 11,
-    "reproduce": 12,
-    "cli": 13,
-    "__main__": 14,
+    # 8: the discrete F state (discrete, laplace, stability)
+    "suspended": 8,
+    # 9: drivers: sweeps (their F verdict under pressure is suspended's) and designs
+    "sweep": 9,
+    "design": 9,
+    # 10: the drivers' one-point computations as stored programs
+    "stored": 10,
+    # 11-14: figures, the dynamics' figures and films, the paper's reproduction, the command line
+    "figures": 11,
+    "dynamics_plot": 12,
+    "reproduce": 13,
+    "cli": 14,
+    "__main__": 15,
 }
 DRIVERS = {"sweep", "design", "stored", "figures", "dynamics_plot", "reproduce", "cli", "__main__"}
 

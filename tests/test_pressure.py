@@ -302,7 +302,7 @@ def test_straight_F_verdict_and_buckling():
         ["boundaries", "--D", "4", "--pressure", "-0.5"],
         ["shape", "--theta", "120", "--w", "1", "--pressure", "inf", "--out", "x.png"],
         ["phase", "--pressure", "2", "--out", "x.png"],
-        ["phase", "--pressure", "0.1", "--discrete", "--out", "x.png"],
+        ["phase", "--state", "P2", "--pressure", "0.1", "--discrete", "--out", "x.png"],
     ],
 )
 def test_cli_bad_pressure_exits_2_with_one_line(cmd, capsys):
@@ -311,7 +311,7 @@ def test_cli_bad_pressure_exits_2_with_one_line(cmd, capsys):
     assert cli.main(cmd) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--pressure" in err[0]
-    assert "allowed range" in err[0] or "--discrete" in err[0]
+    assert "allowed range" in err[0] or "--state P2" in err[0]
 
 
 def test_cli_boundary_lines_under_pressure():
