@@ -13,6 +13,13 @@ user's script may do the same.
   ever on a buffer whose computation never completes (jax-ml/jax#25861; in this project a
   clean-clone test run stopped with every worker thread idle). Dispatching synchronously removes
   that hang; see ``benchmarks/RESULTS.md`` for its measured cost.
+- XLA:CPU's concurrency-optimized thunk scheduler off (``XLA_FLAGS`` gets
+  ``--xla_cpu_enable_concurrency_optimized_scheduler=false`` unless it names that flag). With it
+  on, the batched discrete classification under Laplace pressure (eigenvalues after while loops)
+  deadlocked inside the executable, every thread idle: in 2 of 3 runs of a 14-sweep loop within
+  the first two sweeps, and in 2 of 3 pytest runs; with it off, 0 of 14 (``benchmarks/
+  TESTSUITE.md``). XLA reads ``XLA_FLAGS`` once, when the backend starts: call
+  :func:`configure` before the first computation.
 """
 
 from __future__ import annotations
@@ -22,7 +29,7 @@ from pathlib import Path
 
 import jax
 
-__all__ = ["CACHE_ENV", "cache_dir", "configure", "memory_map_count"]
+__all__ = ["CACHE_ENV", "SCHEDULER_FLAG", "cache_dir", "configure", "memory_map_count"]
 
 CACHE_ENV = "JAXHAIR_CACHE_DIR"
 _OFF = {"", "0", "off", "none", "false", "no"}
@@ -37,14 +44,24 @@ def cache_dir() -> Path | None:
     return Path(base) / "jaxhair" / "xla"
 
 
-def configure(*, compile_cache: bool = True, async_dispatch: bool = False) -> Path | None:
+SCHEDULER_FLAG = "--xla_cpu_enable_concurrency_optimized_scheduler=false"
+
+
+def configure(
+    *, compile_cache: bool = True, async_dispatch: bool = False, concurrent_scheduler: bool = False
+) -> Path | None:
     """Apply jaxhair's process settings; returns the cache directory in use (None if off).
 
     ``compile_cache``: use the persistent compilation cache at :func:`cache_dir` (every program
     that took at least 0.5 s to compile is stored). ``async_dispatch``: leave JAX's asynchronous
-    CPU dispatch on (False, the default, turns it off: see the module docstring). Call before the
-    first computation; calling again is harmless.
+    CPU dispatch on (False, the default, turns it off: see the module docstring).
+    ``concurrent_scheduler``: leave XLA:CPU's concurrency-optimized scheduler on (False, the
+    default, adds :data:`SCHEDULER_FLAG` to ``XLA_FLAGS`` unless that flag is already named
+    there). Call before the first computation; calling again is harmless.
     """
+    flags = os.environ.get("XLA_FLAGS", "")
+    if not concurrent_scheduler and "xla_cpu_enable_concurrency_optimized_scheduler" not in flags:
+        os.environ["XLA_FLAGS"] = f"{flags} {SCHEDULER_FLAG}".strip()
     jax.config.update("jax_cpu_enable_async_dispatch", bool(async_dispatch))
     path = cache_dir() if compile_cache else None
     if path is not None:

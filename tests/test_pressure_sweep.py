@@ -14,7 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxhair import cli, laplace, suspended, sweep
+from jaxhair import cli, laplace, runtime, suspended, sweep
 from jaxhair.params import HairParams, Scene
 from jaxhair.results import STATES
 
@@ -69,18 +69,21 @@ def test_interior_minima_under_pressure_are_pinned_p1_states(pressure_sweep):
 
 
 def test_vanishing_pressure_gives_the_flat_verdicts():
-    """P = 1e-9 (the pressure scene: arcs, area term, the split mesh, the F state by Newton)
-    against P = 0 (the flat scene and mesh): the same verdict at every grid point, and the
-    contact heights of the interior minima within 5e-3 (both are O(h^2) = O(1/N^2) = 4e-3 from
-    the exact s0, with different meshes: n_lower 8 vs 1)."""
+    """P = 1e-9 (the pressure scene: arcs, area term, the split mesh n_lower = N/2, the F state by
+    Newton) against P = 0 (the flat scene, n_lower = 1): the same verdict at every grid point, and
+    both discrete contact heights close to the exact s0 (the analytic fields of the same sweep,
+    O(1/257^2) from the root). The discretisation errors are O(1/N^2) with different constants:
+    measured max |s0 - exact| = 0.0102 (pressure mesh) and 0.0026 (flat) at N = 16, 0.0022 and
+    0.00056 at N = 32 (order 2.2 for both); the bounds below are those N = 16 values plus 20 %."""
     flat = sweep.sweep(Scene("P1"), np.radians(THETA_DEG), W, 2.0, 0.0, 0.0, **KW)
     tiny = sweep.sweep(Scene("P1"), np.radians(THETA_DEG), W, 2.0, 0.0, 0.0, pressure=1e-9, **KW)
     for key in ("partial_metastable", "suspended_metastable", "suspended_pinned", "state"):
         np.testing.assert_array_equal(tiny["discrete_" + key], flat["discrete_" + key], key)
-    both = flat["discrete_partial_metastable"]
-    assert both.any()
-    ds0 = np.abs(tiny["discrete_s0"][both] - flat["discrete_s0"][both])
-    assert ds0.max() < 5e-3, ds0.max()
+    both = flat["discrete_partial_metastable"] & flat["partial_metastable"]
+    assert both.sum() >= 10
+    exact = flat["s0"][both]
+    assert np.abs(tiny["discrete_s0"][both] - exact).max() < 0.0125
+    assert np.abs(flat["discrete_s0"][both] - exact).max() < 0.0032
 
 
 @pytest.mark.parametrize(
@@ -105,3 +108,29 @@ def test_cli_phase_discrete_under_pressure(tmp_path, pressure_sweep):
         assert len(f["curves/F->P_(tip_depinning)"]) > 0
         np.testing.assert_allclose(f["theta_deg"], THETA_DEG)
     assert math.isclose(float(W[0]), 0.7)
+
+
+@pytest.mark.parametrize(
+    "user_flags", ["", "--xla_cpu_enable_concurrency_optimized_scheduler=true"]
+)
+def test_configure_turns_the_deadlocking_scheduler_off_unless_the_user_chose(user_flags):
+    """The sweeps above deadlocked inside XLA:CPU with its concurrency-optimized scheduler on
+    (jaxhair.runtime docstring); configure() turns it off before the backend starts, and leaves
+    a user's own choice of that flag alone."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import os; from jaxhair import runtime; runtime.configure(compile_cache=False); "
+        "print(os.environ['XLA_FLAGS'])"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    if user_flags:
+        env["XLA_FLAGS"] = user_flags
+    out = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120
+    )
+    assert out.returncode == 0, out.stderr
+    flags = out.stdout.split()
+    assert flags == ([user_flags] if user_flags else [runtime.SCHEDULER_FLAG])
