@@ -37,6 +37,7 @@ __all__ = [
     "STATES",
     "combine",
     "decoder",
+    "interior_state",
     "members",
     "message",
     "outcome",
@@ -239,6 +240,17 @@ _STATE_NAMES = {
 def state_name(code) -> str:
     """Readable label for a state code (host side): F, C, U, P1, P1+, P1-, P2 or none."""
     return _STATE_NAMES.get(int(code), f"unknown state code {int(code)}")
+
+
+def interior_state(state: str, tilted: bool, omega):
+    """State code of a scene's interior minimum: P2 for the doublet; for the singlet P1, or with
+    tilted roots P1+ / P1- by the sign of the root angle ``omega`` (traced or not, elementwise).
+    """
+    if state == "P2":
+        return jnp.asarray(STATES.P2)
+    if not tilted:
+        return jnp.asarray(STATES.P1)
+    return jnp.where(omega > 0, STATES.P1_plus, jnp.where(omega < 0, STATES.P1_minus, STATES.P1))
 
 
 def outcome(state, reason, interior_state):

@@ -293,13 +293,7 @@ def _classify_one(scene, mesh, end_tol, p, y, failure, energy, iterations):
     note = jnp.where(st.bound == 1, UPPER_BOUND, jnp.where(st.bound == -1, LOWER_BOUND, INTERIOR))
     reason = jnp.where(flags != 0, results.primary(flags), note).astype(jnp.int32)
 
-    if scene.state == "P2":
-        interior = jnp.asarray(STATE_P2)
-    elif scene.tilted:
-        om = root_angle(scene, p)
-        interior = jnp.where(om > 0, STATE_P1_PLUS, jnp.where(om < 0, STATE_P1_MINUS, STATE_P1))
-    else:
-        interior = jnp.asarray(STATE_P1)
+    interior = results.interior_state(scene.state, scene.tilted, root_angle(scene, p))
     zero = STATE_U if scene.state == "P2" else STATE_C
     state = jnp.where(st.bound == 1, STATE_F, jnp.where(st.bound == -1, zero, interior))
     state = jnp.where(first_order, state, STATE_NONE).astype(jnp.int32)

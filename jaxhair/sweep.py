@@ -34,6 +34,7 @@ from jaxhair.params import (
     HairParams,
     Scene,
     check_segments,
+    root_angle,
     validate_params,
 )
 from jaxhair.verdicts import AnalyticVerdict, analytic_verdict_grid
@@ -124,7 +125,7 @@ def _with_f_state(scene, mesh, p, cl):
     reason are the F state's."""
     f = jax.tree.map(np.asarray, _f_states(scene, mesh.n_lower + mesh.n_upper, p))
     found = f.converged & (f.min_eigenvalue > 0) & (f.reason != stability.HAIRS_TOUCH)
-    interior = stability.STATE_P1
+    interior = results.interior_state(scene.state, scene.tilted, np.asarray(root_angle(scene, p)))
     f_col = stability.Classification(
         state=np.where(found, stability.STATE_F, stability.STATE_NONE).astype(np.int32),
         metastable=f.metastable,

@@ -19,7 +19,7 @@ import jax.numpy as jnp
 
 from jaxhair import analytic
 from jaxhair.params import HairParams, Scene, root_angle, wetting_angles
-from jaxhair.results import STATES
+from jaxhair.results import STATES, interior_state
 
 __all__ = ["AnalyticVerdict", "analytic_verdict_grid"]
 
@@ -113,14 +113,7 @@ def analytic_verdict_grid(scene: Scene, params: HairParams, *, n_s0: int = 257) 
     def row(w_, D_, om_, a_):
         teq, beta, f0, complete = _row_profile(scene, w_, D_, om_, s0)
         th_shape, th_pin = wetting_angles(scene, HairParams(theta, w_, D_, om_, a_))
-        if scene.state == "P2":
-            inside = STATES.P2
-        elif scene.tilted:
-            inside = jnp.where(
-                om_ > 0, STATES.P1_plus, jnp.where(om_ < 0, STATES.P1_minus, STATES.P1)
-            )
-        else:
-            inside = STATES.P1
+        inside = interior_state(scene.state, scene.tilted, om_)
 
         def point(ts, tp):
             return _point_verdict(teq, beta, f0, s0, ts, tp, om_, inside, fallback, complete)

@@ -155,3 +155,16 @@ def test_discrete_verdict_outcome_follows_its_minimum(reason):
     v = stability.best_over_starts(cl)
     want = STATES.C if reason == RESULTS.depinned else STATES.P1
     assert v.outcome.tolist() == [want] * n
+
+
+def test_interior_state_by_scene_and_root_angle():
+    """One rule for the interior state, shared by classify, the analytic verdict grid and the
+    sweep's F column under pressure: P2; P1 for vertical roots; P1+ / P1- by the sign of omega."""
+    import numpy as np
+
+    from jaxhair.results import STATES, interior_state
+
+    assert int(interior_state("P2", False, 0.1)) == STATES.P2
+    assert int(interior_state("P1", False, 0.1)) == STATES.P1  # untilted: omega ignored
+    got = np.asarray(interior_state("P1", True, np.array([0.1, 0.0, -0.1])))
+    np.testing.assert_array_equal(got, [STATES.P1_plus, STATES.P1, STATES.P1_minus])
