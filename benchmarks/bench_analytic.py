@@ -6,9 +6,11 @@ bracketed solver (jaxhair.analytic.equilibria), side by side on the same random 
 
 Random P1 and P2 points: theta uniform in (0.3, 2.9) rad, w log-uniform in (0.1, 100), D uniform
 in (0.5, 4), vertical roots. Each implementation is compiled first (compile time printed
-separately) and then timed on the same batch. Agreement is checked on every point the Newton
-path certifies (same valid slots, stable/pinned flags; s0 and energy differences). The last
-line is ``equilibria_per_second: X`` for the fast path including its bracketed fallback.
+separately) and then timed on the same batch: the fast path (``equilibria_fast``: the threaded
+Newton continuation and its repair tiers) as the median of 5 calls, the bracketed solver once.
+Agreement is checked on every point (same valid slots, stable/pinned/touching flags; s0 and
+energy differences). The last line is ``equilibria_per_second: X`` for the fast path, repairs
+included.
 """
 
 from __future__ import annotations
@@ -26,6 +28,8 @@ jax.config.update("jax_enable_x64", True)
 from jaxhair import analytic as an  # noqa: E402
 from jaxhair import fast_equilibria as fe  # noqa: E402
 from jaxhair.params import HairParams, Scene  # noqa: E402
+
+_REPEATS = 5
 
 
 def _points(n, seed):
@@ -58,15 +62,16 @@ def main():
         # first calls compile (the fast path's fallback batch too: same points, same bucket)
         _, c_new = _timed(lambda: fe.equilibria_fast(scene, p))  # noqa: B023
         _, c_old = _timed(lambda: an.equilibria(scene, p))  # noqa: B023
-        (eq_f, cert), t_new = _timed(lambda: fe.equilibria_fast(scene, p))  # noqa: B023
+        # the fast path: the median of _REPEATS timed calls (one call is tens of ms, so a single
+        # one is at the mercy of the scheduler); the current one: one call (seconds)
+        runs = [_timed(lambda: fe.equilibria_fast(scene, p)) for _ in range(_REPEATS)]  # noqa: B023
+        (eq_f, cert), t_new = runs[0][0], float(np.median([r[1] for r in runs]))
         eq_s, t_old = _timed(lambda: an.equilibria(scene, p))  # noqa: B023
         total_fast += t_new
         total_slow += t_old
         cert = np.asarray(cert)
         mism = {
-            f: int(
-                np.sum(np.any(np.asarray(getattr(eq_f, f)) != np.asarray(getattr(eq_s, f)), -1))
-            )
+            f: int(np.sum(np.any(np.asarray(getattr(eq_f, f)) != np.asarray(getattr(eq_s, f)), -1)))
             for f in ("valid", "stable", "pinned", "touching")
         }
         v = np.asarray(eq_f.valid) & np.asarray(eq_s.valid)

@@ -153,7 +153,14 @@ def _angles(state, z, s0, w, D, omega):
     psi_tip = alpha - 2.0 * up.tip
     if state == "P1":
         pull = -curv / (w * D)  # cos(alpha) required by the interface direction
-        target = jnp.arccos(jnp.clip(pull, -1.0, 1.0))
+        # arccos clipped to [-1, 1], written so that its derivative is 0 (not 0 x inf = NaN)
+        # outside: the Newton path (jaxhair.fast_equilibria) follows the branch past pull = -1
+        inside = jnp.abs(pull) < 1.0
+        target = jnp.where(
+            inside,
+            jnp.arccos(jnp.where(inside, pull, 0.0)),
+            jnp.where(pull > 0, 0.0, jnp.pi),
+        )
         # alpha = pi would point the interface straight down: past it, no P1 geometry exists.
         in_range = pull > -1.0
     else:
@@ -204,7 +211,8 @@ def _energy(sol: _Solution, s0, w, D, theta_shape):
     E(k) - E(chi0|k) from :mod:`jaxhair.elastica` (no cancellation as m -> 1)."""
     sh, up = sol.shape, sol.up
     return (
-        1.0 - 2.0 * jnp.sin(up.tip) ** 2
+        1.0
+        - 2.0 * jnp.sin(up.tip) ** 2
         - s0 * jnp.cos(2.0 * up.join)
         - (1.0 - s0) * (jnp.cos(theta_shape) + 2.0)
         + (4.0 / w) * up.ediff
@@ -498,7 +506,6 @@ equilibria_failure_reason = results.decoder(
     combined=True,
 )
 equilibria_failure_reason.__doc__ = "Readable text for an ``Equilibria.reason`` code (host side)."
-
 
 
 @partial(jax.jit, static_argnums=0, static_argnames=("n_scan", "max_roots"))

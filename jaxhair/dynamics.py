@@ -254,7 +254,6 @@ def _bar(i, n, msg, stream):
     stream.flush()
 
 
-
 # The chain dynamics has no Laplace pressure: these fields are broadcast to the batch.
 _PARAM_FIELDS = ("theta", "w", "D", "omega", "a_over_dy")
 
@@ -265,6 +264,7 @@ def _batched(params: HairParams, bsz: int) -> HairParams:
     return HairParams(
         *(jnp.broadcast_to(jnp.asarray(getattr(params, f), float), (bsz,)) for f in _PARAM_FIELDS)
     )
+
 
 def relax(
     flow: Flow,

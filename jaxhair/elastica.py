@@ -23,8 +23,10 @@ or, from u directly (the addition theorem of Eps with u + v = K),
 
 (no cancellation). The smaller of u and v (<= K/2) is the argument: sn, cn, dn there come from
 descending Landen transformations started from k' = sqrt(1 - m) = exp(z/2 - u) itself
-(:func:`jaxhair.elliptic.sncndn_complementary`), so they keep full relative accuracy for
-1 - m >= (eps/8)^2 (7.7e-34 in float64). Below that the m = 1 limits sn = tanh, cn = dn = sech
+(:func:`jaxhair.elliptic.landen_chain`, :func:`jaxhair.elliptic.landen_sncndn`), so they keep
+full relative accuracy for 1 - m >= (eps/8)^2 (7.7e-34 in float64); the same chain gives
+K = (pi/2) prod(1 + k_n) (DLMF 19.8.12; within 7e-16 of scipy's ``ellipkm1`` for
+1 - m in [1e-34, 1], tests/test_elliptic.py). Below that the m = 1 limits sn = tanh, cn = dn = sech
 are used with K = ln(4/k'): their error is O((1 - m) e^{2 min(u, v)}) <= O(4 k') < eps/2, and the
 O(1 - m) terms of E and K are below eps. So the shape is accurate to rounding for any w (1 - s0),
 with derivatives by automatic differentiation (smooth operations only, no rounding of m).
@@ -38,7 +40,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jaxhair.elliptic import _carlson3, sncndn_complementary
+from jaxhair.elliptic import _carlson3, landen_chain, landen_sncndn
 
 __all__ = ["Upper", "upper_segment", "z_range"]
 
@@ -100,14 +102,17 @@ def upper_segment(z, u) -> Upper:
     k_reg = jnp.sqrt(m)
     kp = jnp.where(tiny, jnp.exp(0.5 * y), kp_reg)  # exp underflows harmlessly to 0
     k = jnp.where(tiny, 1.0, k_reg)
-    one, zero = jnp.ones_like(p), jnp.zeros_like(p)
-    rf, _, _ = _carlson3(zero, p, one)  # K = RF(0, 1-m, 1)
-    v = jnp.where(tiny, _LN4 - 0.5 * z, rf - u)
+    one = jnp.ones_like(p)
+    # K = (pi/2) prod(1 + k_n) from the same descending Landen chain that gives sn, cn, dn
+    # below (one chain instead of a Carlson RF duplication loop as well: the shape residual's
+    # cost is ~halved, and v = K - u uses the K that the chain itself reaches, sn(K) = 1)
+    chain = landen_chain(k_reg, kp_reg, _N_LEVELS)
+    v = jnp.where(tiny, _LN4 - 0.5 * z, 0.5 * math.pi * chain[1] - u)
     use_u = u <= v
     t = jnp.where(use_u, u, v)
     # Landen (regular) or the m = 1 limit (tiny); t <= K/2 on the physical branch.
     ts = jnp.where(tiny, 0.0, t)
-    sn_r, cn_r, dn_r = sncndn_complementary(ts, k_reg, kp_reg, _N_LEVELS)
+    sn_r, cn_r, dn_r = landen_sncndn(ts, chain)
     th = jnp.tanh(t)
     sech = 1.0 / jnp.cosh(jnp.where(tiny, t, 0.0))
     sn = jnp.where(tiny, th, sn_r)

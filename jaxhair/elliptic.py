@@ -668,19 +668,14 @@ def _sncndn_core(t, m):
     return sncndn_complementary(t, jnp.sqrt(m), jnp.sqrt(1 - m), _N_LANDEN)
 
 
-def sncndn_complementary(t, k, kp, n_levels: int = _N_LANDEN):
-    """sn, cn, dn of t for |t| <~ K/2 from the modulus ``k`` and the complementary modulus
-    ``kp = sqrt(1 - m)`` given separately (see :func:`_sncndn_core` for the algorithm).
-
-    Only ``kp`` enters the descending chain (``k`` is used where ``k' > 1/3``), so a ``kp``
-    known to full relative accuracy -- even where ``m = 1 - kp^2`` rounds to 1 -- gives sn, cn,
-    dn to full relative accuracy. ``n_levels`` must bring the bottom parameter below eps:
-    8 levels suffice down to ``kp = 1e-8``, 10 down to ``kp = 1e-17`` (float64).
-    Differentiable by automatic differentiation (plain arithmetic, fixed loop).
-    """
+def landen_chain(k, kp, n_levels: int = _N_LANDEN):
+    """The descending Landen moduli of ``(k, kp)`` (see :func:`_sncndn_core`) and their
+    product ``scale = prod(1 + k_n)``: ``K(m) = (pi/2) scale`` once the bottom modulus is below
+    eps (DLMF 19.8.12), with the same rounded factors that :func:`landen_sncndn` divides by, so
+    that sn(K) = 1 in this arithmetic. Only ``kp`` enters the chain (``k`` where k' > 1/3)."""
     levels = []
-    scale = jnp.ones_like(t)
-    tiny_k = 16.0 * math.sqrt(float(jnp.finfo(jnp.result_type(t, kp)).tiny))
+    scale = jnp.ones_like(kp)
+    tiny_k = 16.0 * math.sqrt(float(jnp.finfo(jnp.result_type(kp)).tiny))
     for _ in range(n_levels):
         omk = 2 * kp / (1 + kp)
         k = jnp.where(omk <= 0.5, 1 - omk, (k / (1 + kp)) ** 2)
@@ -690,6 +685,13 @@ def sncndn_complementary(t, k, kp, n_levels: int = _N_LANDEN):
         kp = 2 * jnp.sqrt(kp) / (1 + kp)
         levels.append((k, omk))
         scale = scale * (1 + k)
+    return tuple(levels), scale
+
+
+def landen_sncndn(t, chain):
+    """sn, cn, dn of ``t`` (|t| <~ K/2) from a :func:`landen_chain`, by the ascending
+    transformations of :func:`_sncndn_core`."""
+    levels, scale = chain
     v = t / scale
     s, c, d = jnp.sin(v), jnp.cos(v), jnp.ones_like(v)
     for k, omk in reversed(levels):
@@ -701,6 +703,21 @@ def sncndn_complementary(t, k, kp, n_levels: int = _N_LANDEN):
         d_new = jnp.where(ks2 < 0.5, 1 - 2 * ks2 / den, (omk + k * c * c) / den)
         s, c, d = (1 + k) * s / den, c * d / den, d_new
     return s, c, d
+
+
+def sncndn_complementary(t, k, kp, n_levels: int = _N_LANDEN):
+    """sn, cn, dn of t for |t| <~ K/2 from the modulus ``k`` and the complementary modulus
+    ``kp = sqrt(1 - m)`` given separately (see :func:`_sncndn_core` for the algorithm).
+
+    Only ``kp`` enters the descending chain (``k`` is used where ``k' > 1/3``), so a ``kp``
+    known to full relative accuracy -- even where ``m = 1 - kp^2`` rounds to 1 -- gives sn, cn,
+    dn to full relative accuracy. ``n_levels`` must bring the bottom parameter below eps:
+    8 levels suffice down to ``kp = 1e-8``, 10 down to ``kp = 1e-17`` (float64).
+    Differentiable by automatic differentiation (plain arithmetic, fixed loop).
+    """
+    t = jnp.asarray(t)
+    k, kp = (jnp.broadcast_to(a, jnp.broadcast_shapes(jnp.shape(t), jnp.shape(a))) for a in (k, kp))
+    return landen_sncndn(t, landen_chain(k, kp, n_levels))
 
 
 def _ellipj_general(u, m):

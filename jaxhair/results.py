@@ -115,8 +115,7 @@ _MESSAGES = {
     RESULTS.saddle: "a saddle, not a minimum (smallest Hessian eigenvalue < 0); derivatives "
     "are those of the stationary point",
     RESULTS.eq_too_many_roots: "more equilibria than max_roots slots",
-    RESULTS.eq_shape_failed: "the shape could not be computed at a scan point (non-finite "
-    "values)",
+    RESULTS.eq_shape_failed: "the shape could not be computed at a scan point (non-finite values)",
     RESULTS.eq_root_failed: "an equilibrium was bracketed but its shape could not be computed",
 }
 

@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxhair import analytic, discrete, minimise, programs, stability, suspended
+from jaxhair import analytic, discrete, fast_equilibria, minimise, programs, stability, suspended
 from jaxhair.params import HairParams, Scene
 
 __all__ = ["discrete_point", "equilibria", "f_state", "prepare_discrete_point", "profile"]
@@ -48,16 +48,32 @@ def equilibria(
     scene: Scene, params: HairParams, *, n_scan: int = 64, max_roots: int = 4
 ) -> analytic.Equilibria:
     """:func:`jaxhair.analytic.equilibria` (any broadcast shape of ``params``) as a stored
-    program, with numpy fields. The exact core has no pressure: ``params.pressure`` is ignored
-    and ``scene.pressure`` dropped."""
+    program, with numpy fields: the certified Newton path
+    (:func:`jaxhair.fast_equilibria.equilibria_newton`, the same roots to rounding) where it
+    certifies every point, else the bracketed solver. The exact core has no pressure:
+    ``params.pressure`` is ignored and ``scene.pressure`` dropped."""
     sc = Scene(scene.state, tilted=scene.tilted, three_d=scene.three_d)
+    leaves = _leaves(params, False)
+
+    # The Newton path first (a smaller program: compiled in about half the time); where it does
+    # not certify every point, the bracketed solver's program answers for the whole input.
+    def newton(*leaves):
+        res = fast_equilibria.equilibria_newton(
+            sc, _params(leaves, False), n_scan=n_scan, max_roots=max_roots
+        )
+        return {"certified": res.certified, **res.equilibria._asdict()}
+
+    key = f"stored.equilibria_newton/{sc!r}/{n_scan}/{max_roots}"
+    out = _host(programs.run_stored(key, newton, *leaves))
+    if out.pop("certified").all():
+        return analytic.Equilibria(**out)
 
     def program(*leaves):
         p = _params(leaves, False)
         return analytic.equilibria(sc, p, n_scan=n_scan, max_roots=max_roots)._asdict()
 
     key = f"stored.equilibria/{sc!r}/{n_scan}/{max_roots}"
-    out = programs.run_stored(key, program, *_leaves(params, False))
+    out = programs.run_stored(key, program, *leaves)
     return analytic.Equilibria(**_host(out))
 
 

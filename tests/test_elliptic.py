@@ -159,6 +159,28 @@ def test_carlson_against_mpmath():
         assert np.isnan(el.carlson_rf(bad, 1.0, 2.0)) and np.isnan(el.carlson_rd(1.0, bad, 2.0))
 
 
+def test_landen_chain_gives_k_against_mpmath():
+    """K(m) = (pi/2) prod(1 + k_n) from the descending Landen chain (the K of the exact core's
+    elastica) against mpmath, for k' = sqrt(1 - m) from 1e-17 (1 - m = 1e-34, where the core
+    switches to its m = 1 limits) to 1: relative error below 2e-15 (measured 7e-16 against
+    scipy's ellipkm1; the chain's 10 rounded factors)."""
+    kp = np.concatenate([np.logspace(-17, 0, 120), np.linspace(0.05, 0.95, 19)])
+    k = np.sqrt(1.0 - kp**2)
+    _, scale = el.landen_chain(jnp.asarray(k), jnp.asarray(kp), 10)
+    got = 0.5 * np.pi * np.asarray(scale)
+    with mpmath.workdps(60):  # 1 - m down to 1e-34 must survive the subtraction
+        ref = np.array([float(mpmath.ellipk(1 - mpmath.mpf(float(x)) ** 2)) for x in kp])
+    err = rel_abs_error(got, ref, floor=0)
+    print(f"\n  landen K worst rel err {err.max():.2e}")
+    assert err.max() < 2e-15
+    # the chain's sn, cn, dn are those of sncndn_complementary (one algorithm, two entry points)
+    t = 0.3 * got
+    s1 = el.landen_sncndn(jnp.asarray(t), el.landen_chain(jnp.asarray(k), jnp.asarray(kp), 10))
+    s2 = el.sncndn_complementary(jnp.asarray(t), jnp.asarray(k), jnp.asarray(kp), 10)
+    for a, b in zip(s1, s2, strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
 def test_complete_sweep():
     rng = np.random.default_rng(0)
     m = _m_grid(rng)

@@ -235,9 +235,7 @@ def _compare(scene, p, v):
     return bad, away, both, ds0, de
 
 
-@pytest.mark.parametrize(
-    "three_d", [False, True], ids=["2d_tilt", "3d"]
-)
+@pytest.mark.parametrize("three_d", [False, True], ids=["2d_tilt", "3d"])
 def test_verdict_map_matches_analytic(three_d):
     """Small (theta, w) grids over [40, 140] deg x [0.1, 3] at D/L = 2. 2D: one tilted scene
     whose rows carry Omega = 0, +5 and -5 deg (P1, P1+, P1-); 3D: vertical, a/Dy =

@@ -65,3 +65,35 @@ def test_discrete_point_and_profile_match_the_library():
     # (a traced flag) runs, and it still finds a converged state
     cl2, _, _ = stored.discrete_point(SCENE, p, mesh, 0.5, exact_start=False, options=options)
     assert bool(cl2.converged)
+
+
+@pytest.mark.parametrize(
+    "point, certified",
+    [
+        ((np.radians(70.0), 1.5, 2.0), True),  # the README's `jaxhair point` example
+        ((1.728877853076659, 1.7966590997444616, 0.7509895659103019), False),  # small D
+    ],
+)
+def test_equilibria_matches_the_library(point, certified):
+    """stored.equilibria answers from the Newton path where it certifies the point and from
+    the bracketed solver's program where not: either way the library's analytic.equilibria,
+    flags equal, numbers to 1e-12 except d theta_eq / d s0 (1e-8 relative: the bracketed
+    slope comes through its multisection-solved z; measured 1e-10 on random points)."""
+    from jaxhair import analytic, fast_equilibria
+
+    scene = Scene("P1")
+    th, w, D = point
+    p = HairParams(theta=jnp.asarray(th), w=jnp.asarray(w), D=jnp.asarray(D))
+    assert bool(fast_equilibria.equilibria_newton(scene, p).certified) == certified
+    got = stored.equilibria(scene, p)
+    ref = analytic.equilibria(scene, p)
+    assert np.asarray(ref.valid).any()
+    for name, a in got._asdict().items():
+        assert isinstance(a, np.ndarray), name
+        b = np.asarray(getattr(ref, name))
+        if a.dtype == bool or np.issubdtype(a.dtype, np.integer):
+            np.testing.assert_array_equal(a, b, err_msg=name)
+        elif name == "dtheta_ds0":
+            np.testing.assert_allclose(a, b, rtol=1e-8, err_msg=name)
+        else:
+            np.testing.assert_allclose(a, b, err_msg=name, **TOL)
