@@ -14,7 +14,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from jaxhair import dynamics_plot, figures, laplace  # noqa: E402
+from jaxhair import dynamics_plot, figures, laplace, sweep  # noqa: E402
+from jaxhair.params import Scene  # noqa: E402
 
 __all__ = [
     "A_OVER_DY",
@@ -72,10 +73,30 @@ _LAPLACE_PANELS = [
 ]
 
 
+# The P1 maps under pressure: discrete sweeps (jaxhair.sweep, N = 16 segments) on this grid
+# (theta [deg] x w); one compiled program serves every pressure (P is traced). ~1 s per map warm.
+LAPLACE_MAP_THETA = (30.0, 177.0, 50)
+LAPLACE_MAP_W = 16
+LAPLACE_MAP_N = 16
+
+
+def _laplace_map(P, w_max):
+    """The discrete P1 metastability map at pressure ``P`` (:func:`jaxhair.sweep.sweep`)."""
+    theta = np.linspace(*LAPLACE_MAP_THETA)
+    w = np.linspace(w_max / LAPLACE_MAP_W, w_max, LAPLACE_MAP_W)
+    v = sweep.sweep(
+        Scene("P1"), theta * DEG, w, D, discrete=True, n_segments=LAPLACE_MAP_N, pressure=P,
+        progress=False,
+    )  # fmt: skip
+    keys = ("partial_metastable", "suspended_metastable", "s0", "outcome")
+    return {"theta_deg": theta, "w": w, **{k: np.asarray(v["discrete_" + k]) for k in keys}}
+
+
 def _laplace_figure(out_dir, w_max=3.0):
-    """Fig. 4a's P1 boundaries (analytic, P = 0) with the F lines of jaxhair.laplace at each
-    pressure (F -> P by tip depinning, 90 + beta below w_B) and the buckling flexibility w_B;
-    insets: discrete states under P = 0.2 for the schematic's three panels."""
+    """Fig. 4a's P1 diagram at each pressure overlaid: at P = 0 the analytic boundaries, at
+    P > 0 the edges of the discrete P1-metastable region (dashed) and the F lines of
+    jaxhair.laplace (F -> P by tip depinning, 90 + beta below w_B, the buckling flexibility
+    w_B); insets: discrete states under P = 0.2 for the schematic's three panels."""
     fig, ax = plt.subplots(figsize=(6.4, 4.8))
     base = figures.phase_boundaries(D=D, state="P1")
     figures.plot_phase_boundaries(ax, base, colour="black", label_prefix="P = 0: ")
@@ -89,6 +110,13 @@ def _laplace_figure(out_dir, w_max=3.0):
         if wb < w_max:
             ax.axhline(wb, color=col, ls=":", lw=1.0, label=f"P = {P:g}: w_B = {wb:.3f}")
         blob[f"P={P:g}"] = {"F->P (tip depinning)": np.stack([th, ws], 1), "buckling_w": wb}
+        if P > 0:
+            m = _laplace_map(P, w_max)
+            region = m["partial_metastable"].astype(float)
+            ax.contour(m["theta_deg"], m["w"], region, levels=[0.5], colors=[col],
+                       linestyles="--", linewidths=1.0)  # fmt: skip
+            ax.plot([], [], color=col, ls="--", lw=1.0, label=f"P = {P:g}: P1 metastable edge")
+            blob[f"P={P:g}"]["discrete_map"] = m
     panels = {}
     for i, (state, theta, w, label) in enumerate(_LAPLACE_PANELS):
         prof = figures.pressure_profile_points(state, theta * DEG, w, D, 0.0, 0.2)
@@ -103,7 +131,10 @@ def _laplace_figure(out_dir, w_max=3.0):
     ax.set_xlim(30, 180)
     ax.set_ylim(0, w_max)
     ax.set_title(
-        "Laplace pressure, D/L = 2 (P1 map at P = 0; F lines at each P)", fontsize=8, pad=95
+        "Laplace pressure, D/L = 2: P1 diagram at P = 0 (analytic) and P > 0 (discrete, "
+        f"N = {LAPLACE_MAP_N}, dashed); F lines at each P",
+        fontsize=7,
+        pad=95,
     )
     ax.legend(fontsize=5, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     params = {
@@ -111,8 +142,14 @@ def _laplace_figure(out_dir, w_max=3.0):
         "pressures": list(LAPLACE_P),
         "panels_pressure": 0.2,
         "panels": panels,
-        "source": "analytic P1 boundaries at P = 0, jaxhair.laplace F lines, discrete "
-        "states (jaxhair.suspended / minimiser) for the panels",
+        "map_grid": {
+            "theta_deg": list(LAPLACE_MAP_THETA),
+            "n_w": LAPLACE_MAP_W,
+            "n_segments": LAPLACE_MAP_N,
+        },
+        "source": "analytic P1 boundaries at P = 0, discrete P1 maps (jaxhair.sweep, pressure "
+        "model) at P > 0, jaxhair.laplace F lines, discrete states (jaxhair.suspended / "
+        "minimiser) for the panels",
     }
     figures.write_figure(fig, out_dir, "laplace", blob, params)
     plt.close(fig)
