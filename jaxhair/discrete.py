@@ -147,7 +147,9 @@ class Observables(NamedTuple):
             (2 x_tip >= D); P1, the tip reaches the next hair's contact point (x(1) - x(s0)
             >= D, the analytic core's ``SHAPE_CLEARANCE``); under pressure also where the arc
             meets hair n+1 from its dry side (contact angle there >= pi: the arc would cross
-            the hair) or no arc of radius 1/P spans the chord.
+            the hair), no arc of radius 1/P spans the chord, or the arc leaves its gap anywhere
+            along it (below the substrate, or through hair n or n+1:
+            :func:`jaxhair.pressure.arc_leaves_gap`).
     """
 
     s0: jax.Array
@@ -382,6 +384,11 @@ def observables(scene: Scene, params: HairParams, mesh: Mesh, y) -> Observables:
             phi = pressure.arc_half_angle(lam, pressure_value(params))
             crosses = (math.pi - (alpha - phi) + psi[mesh.n_lower] >= math.pi) | ~pressure.fits(
                 lam, pressure_value(params)
+            )
+            # and anywhere along the arc: below the substrate, or through either hair
+            x_n, z_n = rule_positions(scene, params, mesh, y)
+            crosses = crosses | pressure.arc_leaves_gap(
+                x_n, z_n, mesh.n_lower, params.D, pressure_value(params)
             )
             alpha = alpha + phi
     else:

@@ -33,6 +33,7 @@ import numpy as np
 __all__ = [
     "arc_energy",
     "arc_half_angle",
+    "arc_leaves_gap",
     "arc_length",
     "arc_points",
     "arc_sag",
@@ -145,3 +146,44 @@ def arc_points(xa, za, xb, zb, P, n: int = 33):
     off = jnp.where(P != 0, (u * u - a * a) / (safe_p * (root_a + root_u)), 0.0)
     nx, nz = dz / c, -dx / c
     return xa + t * dx + off * nx, za + t * dz + off * nz
+
+
+def _orient(ax, az, bx, bz, cx, cz):
+    """Twice the signed area of the triangle (a, b, c): > 0 when c is left of a -> b."""
+    return (bx - ax) * (cz - az) - (bz - az) * (cx - ax)
+
+
+def _crossings(px, pz, qx, qz):
+    """Pairwise proper crossings of the segments of polyline p (rows) and polyline q (columns):
+    the ends of each strictly on opposite sides of the other (touching ends do not count)."""
+    a = (px[:-1, None], pz[:-1, None])
+    b = (px[1:, None], pz[1:, None])
+    c = (qx[None, :-1], qz[None, :-1])
+    d = (qx[None, 1:], qz[None, 1:])
+    o1, o2 = _orient(*a, *b, *c), _orient(*a, *b, *d)
+    o3, o4 = _orient(*c, *d, *a), _orient(*c, *d, *b)
+    return (o1 * o2 < 0) & (o3 * o4 < 0)
+
+
+def arc_leaves_gap(hair_x, hair_z, n_contact, D, P, n_arc: int = 33):
+    """Whether the P1 interface arc (radius 1/P, from the tip of hair n to the contact point,
+    node ``n_contact``, of hair n+1 = the same nodes shifted by ``D``) leaves its gap anywhere:
+    it dips below the substrate (z < 0) or crosses hair n or hair n+1 at any segment, not only
+    at its ends (the contact-angle test at the contact point sees only the last). The arc is
+    sampled at ``n_arc`` points; the segments next to its own two ends are not tested against
+    the hair segments that end there (they share that point). Lengths in L; one point (vmap
+    for batches)."""
+    xc, zc = D + hair_x[n_contact], hair_z[n_contact]
+    ax, az = arc_points(hair_x[-1], hair_z[-1], xc, zc, P, n_arc)
+    below = jnp.any(az[1:-1] < 0.0)
+    # hair n: every segment except the last, which ends at the arc's start (the tip)
+    cross_n = _crossings(ax, az, hair_x, hair_z)
+    cross_n = cross_n.at[0, -1].set(False)
+    # hair n+1: every segment; the two that meet at the contact node share the arc's end
+    cross_m = _crossings(ax, az, D + hair_x, hair_z)
+    last = n_arc - 2
+    if n_contact > 0:
+        cross_m = cross_m.at[last, n_contact - 1].set(False)
+    if n_contact < hair_x.shape[0] - 1:
+        cross_m = cross_m.at[last, n_contact].set(False)
+    return below | jnp.any(cross_n) | jnp.any(cross_m)

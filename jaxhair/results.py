@@ -96,7 +96,7 @@ _MESSAGES = {
     RESULTS.linesearch: "line search failed to decrease the energy, even from steepest descent",
     RESULTS.coarse_mesh: "a segment turns by more than pi/2: mesh far too coarse, refine it",
     RESULTS.hairs_touch: "hairs touch (P2: 2 x_tip >= D; P1: tip beyond the next hair's "
-    "contact point)",
+    "contact point; under pressure also: the interface arc crosses a hair or the substrate)",
     RESULTS.not_minimum: "stationary but not a minimum (the second-order test failed)",
     RESULTS.levels_disagree: "meshes of an extrapolation disagree on the state (or one failed)",
     RESULTS.upper_bound: "s0 at the bound 1 (F): one-sided KKT minimum (energy rises into the "

@@ -70,6 +70,46 @@ def test_arc_geometry_against_circle():
     np.testing.assert_allclose(np.hypot(x - cx, z - cz), 1 / P, rtol=1e-13)
 
 
+def _dry_side_reference(hair_x, hair_z, k, D, P, n=4001):
+    """Independent check of arc_leaves_gap for hairs that are graphs x(z): sample the exact
+    circle densely (its centre from the chord's perpendicular bisector) and look for a point,
+    away from the two ends, below the substrate or on the dry side of hair n+1 (right of
+    D + x(z)) or of hair n (left of x(z))."""
+    xa, za, xb, zb = float(hair_x[-1]), float(hair_z[-1]), D + float(hair_x[k]), float(hair_z[k])
+    R = 1.0 / P
+    mx, mz, c = 0.5 * (xa + xb), 0.5 * (za + zb), math.hypot(xb - xa, zb - za)
+    h = math.sqrt(R * R - 0.25 * c * c)
+    # the centre lies on the gas side opposite the bulge: left of a -> b for P > 0
+    cx, cz = mx - h * (zb - za) / c, mz + h * (xb - xa) / c
+    t0, t1 = math.atan2(za - cz, xa - cx), math.atan2(zb - cz, xb - cx)
+    dt = (t1 - t0 + math.pi) % (2.0 * math.pi) - math.pi  # the minor arc
+    t = np.linspace(t0, t0 + dt, n)[5:-5]
+    px, pz = cx + R * np.cos(t), cz + R * np.sin(t)
+    inside = (pz >= 0.0) & (pz <= 1.0)
+    x_hair = np.interp(pz, np.asarray(hair_z), np.asarray(hair_x))
+    dry = inside & ((px > D + x_hair) | (px < x_hair))
+    return bool(np.any(pz < 0.0) or np.any(dry))
+
+
+def test_arc_leaving_its_gap_is_flagged():
+    """pressure.arc_leaves_gap against the dense-sampling reference above, on hairs bowed into
+    the gap (x = -a sin(pi z), contact at z = 29/32 on hair n+1) and on straight vertical hairs
+    with a low contact (the arc sags below the substrate at large P): the same verdict at every
+    case, both outcomes present. In the discrete model the flag sets ``touching`` (outside the
+    model) wherever the arc leaves its gap."""
+    n = 32
+    z = jnp.linspace(0.0, 1.0, n + 1)
+    cases = [(a, 29, P) for a in (0.3, 0.5, 0.7) for P in (0.3, 0.6, 0.9)]
+    cases += [(0.0, 2, 0.3), (0.0, 2, 0.85), (0.0, 16, 0.1)]
+    got, ref = [], []
+    for a, k, P in cases:
+        x = -a * jnp.sin(jnp.pi * z)
+        got.append(bool(pressure.arc_leaves_gap(x, z, k, 2.0, P)))
+        ref.append(_dry_side_reference(x, z, k, 2.0, P))
+    assert got == ref
+    assert any(got) and not all(got)
+
+
 def test_no_pressure_scene_compiles_no_pressure_terms():
     p = make_params(2.0, 1.5, 2.0, 0.1, pressure=0.0)
     y = _y(0)
