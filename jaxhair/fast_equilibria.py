@@ -151,7 +151,7 @@ def _extrapolate(s_h, z_h, n_h, s):
     return jnp.where(jnp.isfinite(z), z, zc)
 
 
-def _continuation(state, path, th, w, D, om):
+def _continuation(state, path, w, D, om):
     """z on the physical branch at every entry of the path (see _schedule), from the straight
     hair at s0 = 1: at a new node z is extrapolated from the previous nodes, then every entry is
     one Newton correction of the shape residual g in z (one forward-mode evaluation: a single
@@ -198,7 +198,7 @@ def _scan_point(state, max_roots, path, bracketed, th, w, D, om):
         converged = jnp.ones(nodes.shape, bool)
     else:
         entries = (jnp.asarray(path.s0, dtype), jnp.asarray(path.first))
-        z_path = _continuation(state, entries, th, w, D, om)
+        z_path = _continuation(state, entries, w, D, om)
         z_all = jnp.concatenate([z_path[path.node_entry], z1[None]])
 
         # flags of the shape at every node (in_range, clearance, finiteness), as the bracketed
@@ -369,7 +369,9 @@ def equilibria_newton(
 ):
     """Equilibria by Newton continuation (see the module docstring), batched over the broadcast
     shape of the parameters, with a ``certified`` flag per point. Uncertified points are to be
-    recomputed by :func:`jaxhair.analytic.equilibria` (:func:`equilibria_fast` does that)."""
+    repaired (:func:`equilibria_fast` does that). ``bracketed_nodes=True`` is the repair's first
+    tier: the node shapes from the bracketed shape solve of :mod:`jaxhair.analytic` instead of
+    the continuation, and all ``max_roots`` roots polished."""
     _, w, D, theta_shape, theta_pin, omega = an._broadcast_inputs(scene, params, 0.0)
     shape = w.shape
     th, th_pin, w, D, omega = (a.reshape(-1) for a in (theta_shape, theta_pin, w, D, omega))
