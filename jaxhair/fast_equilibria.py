@@ -396,7 +396,7 @@ def _subset(params, shape, idx):
 def _padded(bad):
     """``bad`` padded to a power of two with its first index, so that the compiled programs of
     the repair batches are reused (a few sizes per session, each as small as it can be: the
-    repair costs ~5 ms per point)."""
+    first repair tier took 2.9 ms for one point and 18.8 ms for eight, measured on 2 cores)."""
     size = 1 << int(len(bad) - 1).bit_length()
     return np.concatenate([bad, np.full(size - len(bad), bad[0])])
 
