@@ -16,11 +16,6 @@ from jaxhair import fast_equilibria as fe
 _UNCERTIFIABLE = (1.728877853076659, 1.7966590997444616, 0.7509895659103019)
 
 
-def _leaf(a, n=16):
-    """A parameter leaf as the fallback of equilibria_fast builds it: float, shape (n,)."""
-    return jnp.broadcast_to(jnp.asarray(a, float), (n,))
-
-
 def test_newton_path_matches_bracketed_solver_on_random_points():
     """16 P1 points (15 random, w log-uniform in 0.1 .. 100, and one the continuation cannot
     certify): the Newton path certifies most, not the known one, and equilibria_fast (with
@@ -39,7 +34,7 @@ def test_newton_path_matches_bracketed_solver_on_random_points():
     # the reference in two halves of 8 points: one compiled program of an.equilibria
     halves = []
     for i in (0, 8):
-        half = jax.tree_util.tree_map(lambda a, i=i: _leaf(a)[i : i + 8], p)
+        half = fe._subset(p, (n,), np.arange(i, i + 8))  # the repair tiers' own gather
         halves.append(an.equilibria(scene, half))
     ref = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), *halves)
     eq, cert = fe.equilibria_fast(scene, p)
