@@ -36,14 +36,20 @@ W0 = 1.0 / math.sqrt(D)
 W_BAND = np.array([0.71, 0.72, 0.73, 0.75, 0.78, 0.80, 0.82, 0.84, 0.86, 0.88, 0.90, 1.0, 1.2, 1.5])
 
 
-def params(w, theta=0.0):
+def params(w, theta=0.0, P=None):
+    """Batched 2D parameters at D/L = 2 (vertical roots), with Laplace pressure P if given."""
     w = jnp.asarray(w, float)
-    return HairParams(jnp.broadcast_to(jnp.asarray(theta, float), w.shape), w, jnp.full_like(w, D))
+    theta = jnp.broadcast_to(jnp.asarray(theta, float), w.shape)
+    if P is None:
+        return HairParams(theta, w, jnp.full_like(w, D))
+    zero = jnp.zeros_like(w)
+    return HairParams(theta, w, jnp.full_like(w, D), zero, zero, jnp.full_like(w, P))
 
 
-def first_crossings(spec, w, lo, hi, n=16, rounds=5):
+def first_crossings(spec, w, lo, hi, n=16, rounds=5, P=None):
     """Per w, the first s0 in [lo, hi] (from below) where lam_0 (which=1) or lam_pi (which=2)
-    turns negative, by multisection on the edge path. Both functions in one batched call."""
+    turns negative, by multisection on the edge path. Both functions in one batched call
+    (``P``: Laplace pressure, for a spec built with pressure=True)."""
     nw = len(w)
     lo = np.tile(np.asarray(lo, float), (2, 1))
     hi = np.tile(np.asarray(hi, float), (2, 1))
@@ -51,14 +57,14 @@ def first_crossings(spec, w, lo, hi, n=16, rounds=5):
     for _ in range(rounds):
         s = lo[..., None] + (hi - lo)[..., None] * t  # (2, nw, n)
         ww = np.broadcast_to(np.asarray(w)[None, :, None], s.shape)
-        out = ch.edges_at_contact(spec, params(ww.ravel()), jnp.asarray(s.ravel()))
+        out = ch.edges_at_contact(spec, params(ww.ravel(), P=P), jnp.asarray(s.ravel()))
         lam = np.stack([np.asarray(out[1]), np.asarray(out[2])]).reshape(2, 2, nw, n)
         v = np.stack([lam[0, 0], lam[1, 1]])  # lam_0 on the first set, lam_pi on the second
         i = np.maximum(np.argmax(v < 0, axis=-1), 1)
         idx = np.indices(i.shape)
         lo, hi = s[idx[0], idx[1], i - 1], s[idx[0], idx[1], i]
     s = 0.5 * (lo + hi)
-    out = ch.edges_at_contact(spec, params(np.tile(w, 2)), jnp.asarray(s.ravel()))
+    out = ch.edges_at_contact(spec, params(np.tile(w, 2), P=P), jnp.asarray(s.ravel()))
     theta = np.degrees(np.asarray(out[0])).reshape(2, nw)
     margin = np.degrees(np.asarray(out[3])).reshape(2, nw)
     return s, theta, margin

@@ -45,7 +45,25 @@ the Hessian's eigenvalues are those of the second variation in the metric int dp
 which converge as N grows. Limits: a free contact must stay strictly inside its interval
 (0 < c_lower < c_upper < 1); it cannot reach a bound or pass the other contact (switching a
 contact between ``"free"`` and ``"tip"`` is another static spec); hairs are not checked for
-crossing each other or the interface.
+crossing each other, nor (without pressure) for crossing the interface.
+
+Laplace pressure (``ChainSpec.pressure``; P = p L / gamma, module :mod:`jaxhair.pressure`). Every
+interface is the arc of radius 1/P on its chord, bulging into the gas for P > 0, and the energy
+adds -P x (liquid area). With the area measured from a fixed level, gap n contributes
+
+    c g(c P / 2) + P int_path z dx - [D g(P D / 2) + P D cos(Omega)]      (in place of |Lambda| - D)
+
+where c is the chord, c g(cP/2) = arc length - P x (arc-chord area) (:func:`jaxhair.pressure.
+arc_energy`), and the path bounds the liquid from below: from the tip of hair n down its wetted
+right side to a_n, along the chord, up the wetted left side of hair n + 1 to its tip (for a
+flooded gap: down hair n to its root, along the substrate, up hair n + 1; plus -D cos(theta)).
+The bracket is F's value (straight hairs, arcs between the tips). The pressure loads on wetted
+hair sides and tips come from autodiff of this energy; with one hair per cell it is exactly
+:func:`jaxhair.discrete.energy` of ``Scene(pressure=True)`` with ``rule="midpoint"``. The Gibbs
+margins use the arc's tangent at each end (turned from the chord by arcsin(c P / 2) towards the
+bulge), and :func:`stability` also asks that every arc stays inside its gap (crossing no hair,
+no end on a hair's dry side: :func:`gap_arcs_clear`) and above the substrate
+(:func:`gap_floods`: the sag transition, after which that gap floods).
 
 Stability. The chain energy is sum_c f(X_c, X_{c+1}), f the energy of cell c (its hairs and
 gaps, the last gap reaching the first hair of cell c + 1), so at a periodic state its Hessian is
@@ -71,13 +89,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxhair import analytic
+from jaxhair import analytic, laplace, pressure
 from jaxhair.closed_forms import young_from_cassie
 from jaxhair.discrete import sincos
-from jaxhair.params import HairParams, Scene, wetting_angles
+from jaxhair.params import HairParams, Scene, pressure_value, wetting_angles
 
 __all__ = [
     "ChainSpec",
+    "CriticalPoint",
     "Contact",
     "Gap",
     "HairGeometry",
@@ -93,7 +112,13 @@ __all__ = [
     "edges_at_contact",
     "encode_hair",
     "energy",
+    "f_spec",
+    "f_stability",
     "from_analytic",
+    "from_f_solution",
+    "from_u_start",
+    "gap_arcs_clear",
+    "gap_floods",
     "geometry",
     "node_arclengths",
     "p1_spec",
@@ -102,12 +127,14 @@ __all__ = [
     "pinning",
     "polish",
     "polish_at_contacts",
+    "pressure_critical_point",
     "q1_spec",
     "replicate",
     "stability",
     "stability_at_contact",
     "stability_at_theta",
     "u_spec",
+    "u_stability",
     "verdict",
     "wavenumbers",
 ]
@@ -165,18 +192,25 @@ class ChainSpec:
         lower: per hair with two free contacts, which side's contact is lower (``"left"`` or
             ``"right"``); default ``"left"`` (Q1: s0 below L~).
         three_d: 3D mapping (Cassie angle in the energy, anti-Cassie angle in the pinning test).
+        pressure: Laplace pressure terms (module docstring, "Laplace pressure"): every interface
+            is the arc of radius 1/P on its chord and the energy adds -P x (liquid area);
+            ``params.pressure`` is then a traced input (None reads as 0). False compiles none
+            of it (the zero-pressure energy, unchanged).
     """
 
     gaps: tuple
     pieces: tuple
     lower: tuple | None = None
     three_d: bool = False
+    pressure: bool = False
 
     def __post_init__(self):
         object.__setattr__(self, "gaps", tuple(self.gaps))
         object.__setattr__(self, "pieces", tuple(tuple(int(n) for n in p) for p in self.pieces))
         if self.lower is not None:
             object.__setattr__(self, "lower", tuple(self.lower))
+        if self.pressure and self.three_d:
+            raise ValueError("pressure=True is a 2D model: three_d must be False")
         if len(self.gaps) < 1 or len(self.pieces) != len(self.gaps):
             raise ValueError("need at least one hair, and one gap and one pieces tuple per hair")
         for j, lay in enumerate(self.layouts):
@@ -225,18 +259,33 @@ class ChainSpec:
         return np.setdiff1d(np.arange(self.n_vars), self.contact_indices)
 
 
-def p1_spec(n_lower: int = 16, n_upper: int = 16, *, three_d: bool = False) -> ChainSpec:
+def p1_spec(
+    n_lower: int = 16, n_upper: int = 16, *, three_d: bool = False, pressure: bool = False
+) -> ChainSpec:
     """Singlet P1: one hair per cell; the interface runs from the tip of hair n to s0 on hair
     n + 1. Cell variables (s0, q_1 .. q_N), N = n_lower + n_upper segments split at s0."""
-    return ChainSpec((Gap("tip", "free"),), ((n_lower, n_upper),), three_d=three_d)
+    return ChainSpec(
+        (Gap("tip", "free"),), ((n_lower, n_upper),), three_d=three_d, pressure=pressure
+    )
 
 
-def p2_spec(n_lower: int = 16, n_upper: int = 16, *, three_d: bool = False) -> ChainSpec:
+def p2_spec(
+    n_lower: int = 16, n_upper: int = 16, *, three_d: bool = False, pressure: bool = False
+) -> ChainSpec:
     """Doublet P2: two hairs per cell; gap 0 joins their tips, gap 1 the points s0 of hair 1 and
     of hair 2 (= hair 0 of the next cell). Hair 0 bends toward +x, hair 1 is its mirror image.
     Cell variables (s0_0, q^0, s0_1, q^1)."""
     pieces = ((n_lower, n_upper), (n_lower, n_upper))
-    return ChainSpec((Gap("tip", "tip"), Gap("free", "free")), pieces, three_d=three_d)
+    gaps = (Gap("tip", "tip"), Gap("free", "free"))
+    return ChainSpec(gaps, pieces, three_d=three_d, pressure=pressure)
+
+
+def f_spec(n: int = 32, *, pressure: bool = False) -> ChainSpec:
+    """Fully suspended F: one hair per cell, the interface pinned at both tips; no free contacts.
+    Cell variables (q_1 .. q_n). Under pressure the tips carry the arcs' load and the hairs
+    buckle above Euler's w_B (:mod:`jaxhair.laplace`); the Bloch band says at which wavelength
+    first. Start from :func:`from_f_solution`."""
+    return ChainSpec((Gap("tip", "tip"),), ((n,),), pressure=pressure)
 
 
 def q1_spec(n_lower: int, n_mid: int, n_upper: int, *, three_d: bool = False) -> ChainSpec:
@@ -246,9 +295,10 @@ def q1_spec(n_lower: int, n_mid: int, n_upper: int, *, three_d: bool = False) ->
     return ChainSpec((Gap("free", "free"),), pieces, ("left",), three_d=three_d)
 
 
-def u_spec(n: int = 32, *, three_d: bool = False) -> ChainSpec:
+def u_spec(n: int = 32, *, three_d: bool = False, pressure: bool = False) -> ChainSpec:
     """Unzipped doublet U: gap 0 joins the tips, gap 1 is flooded; no free contacts."""
-    return ChainSpec((Gap("tip", "tip"), Gap(flooded=True)), ((n,), (n,)), three_d=three_d)
+    gaps = (Gap("tip", "tip"), Gap(flooded=True))
+    return ChainSpec(gaps, ((n,), (n,)), three_d=three_d, pressure=pressure)
 
 
 # ---------------------------------------------------------------- geometry and energy
@@ -314,6 +364,20 @@ def _chord(g_left: HairGeometry, g_right: HairGeometry):
     return g_right.x[ib] - g_left.x[ia], g_right.z[ib] - g_left.z[ia]
 
 
+def _gap_path_z_dx(g_left: HairGeometry, g_right: HairGeometry, D, flooded: bool):
+    """int z dx along the lower boundary of a gap's liquid (module docstring): down hair n's
+    wetted right side, across (the chord, or the substrate if flooded, where z = 0), up hair
+    n + 1's wetted left side; hair n + 1 is shifted by D."""
+    ia = 0 if flooded else g_left.node[1]
+    ib = 0 if flooded else g_right.node[0]
+    down = -pressure.polyline_z_dx(g_left.x[ia:], g_left.z[ia:])
+    up = pressure.polyline_z_dx(D + g_right.x[ib:], g_right.z[ib:])
+    if flooded:
+        return down + up
+    across = pressure.chord_z_dx(g_left.x[ia], g_left.z[ia], D + g_right.x[ib], g_right.z[ib])
+    return down + across + up
+
+
 def _cell_energy(x_cell, y_cell, spec: ChainSpec, params: HairParams, wet: bool = True):
     """Energy of one cell: its hairs and gaps, the last gap reaching hair 0 of the next cell
     (variables ``y_cell``). ``wet=False`` leaves out the theta terms (wetting, flooding)."""
@@ -322,20 +386,36 @@ def _cell_energy(x_cell, y_cell, spec: ChainSpec, params: HairParams, wet: bool 
     lays = spec.layouts
     geo = geometry(x_cell, spec, params)
     nxt = _hair(_slice(y_cell, lays[0]), lays[0], params.omega)
+    if spec.pressure:
+        P = pressure_value(params)
+        f_ref = pressure.arc_energy(params.D, P) + P * params.D * jnp.cos(params.omega)
     total = 0.0
     for j, lay in enumerate(lays):
         q = x_cell[lay.offset + len(lay.free) : lay.offset + lay.size]
         total = total + 0.5 * jnp.sum(q * q) / params.w**2
         if wet:
             total = total - cos_t * ((1.0 - geo[j].contact[0]) + (1.0 - geo[j].contact[1]))
-        if spec.gaps[j].flooded:
-            total = total - (params.D * (1.0 + cos_t) if wet else params.D)
+        right = geo[j + 1] if j + 1 < len(lays) else nxt
+        flooded = spec.gaps[j].flooded
+        if flooded and wet:
+            total = total - params.D * cos_t  # the wetted substrate
+        if spec.pressure:
+            path = _gap_path_z_dx(geo[j], right, params.D, flooded)
+            arc = 0.0 if flooded else pressure.arc_energy(_chord_length(geo[j], right, params), P)
+            total = total + arc + P * path - f_ref
+        elif flooded:
+            total = total - params.D
         else:
-            dx, dz = _chord(geo[j], geo[j + 1] if j + 1 < len(lays) else nxt)
+            dx, dz = _chord(geo[j], right)
             lam = jnp.sqrt((params.D + dx) ** 2 + dz**2)
             # |Lambda| - D, free of the cancellation of sqrt(.) - D near the F state
             total = total + (2.0 * params.D * dx + dx * dx + dz * dz) / (lam + params.D)
     return total
+
+
+def _chord_length(g_left: HairGeometry, g_right: HairGeometry, params: HairParams):
+    dx, dz = _chord(g_left, g_right)
+    return jnp.sqrt((params.D + dx) ** 2 + dz**2)
 
 
 def energy(x, spec: ChainSpec, params: HairParams):
@@ -354,12 +434,27 @@ def replicate(x_cell, copies: int):
 # ---------------------------------------------------------------- pinning (KKT multipliers)
 
 
+def _end_pulls(g_left: HairGeometry, g_right: HairGeometry, spec: ChainSpec, params):
+    """Unit pulls of a gap's interface on hair n at a_n and on hair n + 1 at b_n: along the
+    chord without pressure; under pressure along the arc's end tangents, each turned from the
+    chord by arcsin(c P / 2) towards the bulge (the right of the directed chord for P > 0)."""
+    dx, dz = _chord(g_left, g_right)
+    norm = jnp.sqrt((params.D + dx) ** 2 + dz**2)
+    ux, uz = (params.D + dx) / norm, dz / norm
+    if not spec.pressure:
+        return (ux, uz), (-ux, -uz)
+    phi = pressure.arc_half_angle(norm, pressure_value(params))
+    cp, sp = jnp.cos(phi), jnp.sin(phi)
+    nx, nz = uz, -ux  # right normal of the chord
+    return (cp * ux + sp * nx, cp * uz + sp * nz), (-(cp * ux - sp * nx), -(cp * uz - sp * nz))
+
+
 def pinning(x_cell, spec: ChainSpec, params: HairParams):
     """Gibbs margins ``theta_pin - beta`` [rad] of one periodic cell, two per gap (end a, then
     end b), NaN where that end is free or the gap flooded. beta is the angle between the
-    interface's pull on the tip and the hair tangent there; a positive margin means the bound
-    c <= 1 holds with the right multiplier sign (dE/dc = cos(theta) - cos(beta) < 0 in 2D), a
-    negative one that the contact depins."""
+    interface's pull on the tip and the hair tangent there (under pressure the arc's end
+    tangent); a positive margin means the bound c <= 1 holds with the right multiplier sign
+    (dE/dc = cos(theta) - cos(beta) < 0 in 2D), a negative one that the contact depins."""
     _, theta_pin = wetting_angles(Scene(three_d=spec.three_d), params)
     geo = geometry(x_cell, spec, params)
     out = []
@@ -368,16 +463,66 @@ def pinning(x_cell, spec: ChainSpec, params: HairParams):
             out += [jnp.nan, jnp.nan]
             continue
         gl, gr = geo[j], geo[(j + 1) % spec.n_hairs]
-        dx, dz = _chord(gl, gr)
-        norm = jnp.sqrt((params.D + dx) ** 2 + dz**2)
-        ux, uz = (params.D + dx) / norm, dz / norm
+        pull_a, pull_b = _end_pulls(gl, gr, spec, params)
         pa, pb = gl.psi[gl.node[1]], gr.psi[gr.node[0]]
-        # hair n is pulled along +u at a_n, hair n + 1 along -u at b_n
-        cos_beta = (ux * jnp.sin(pa) + uz * jnp.cos(pa), -(ux * jnp.sin(pb) + uz * jnp.cos(pb)))
+        cos_beta = (
+            pull_a[0] * jnp.sin(pa) + pull_a[1] * jnp.cos(pa),
+            pull_b[0] * jnp.sin(pb) + pull_b[1] * jnp.cos(pb),
+        )
         for kind, cb in zip((gap.a, gap.b), cos_beta, strict=True):
             beta = jnp.arccos(jnp.clip(cb, -1.0, 1.0))
             out.append(theta_pin - beta if kind == "tip" else jnp.nan)
     return jnp.stack([jnp.asarray(v, x_cell.dtype) for v in out])
+
+
+def gap_arcs_clear(x_cell, spec: ChainSpec, params: HairParams, n_arc: int = 33):
+    """Whether every interface of one periodic cell stays inside its gap: True unless an arc
+    (radius 1/P, sampled at ``n_arc`` points) crosses hair n or hair n + 1 anywhere
+    (:func:`jaxhair.pressure.arc_crosses`; reaching the substrate is :func:`gap_floods`), or
+    leaves one of its ends on the wrong side of the hair (the pull at a_n not on hair n's
+    right, at b_n not on hair n + 1's left: the arc meets the hair from its dry side, e.g. a
+    bent F tip with psi_tip + 90 deg + beta > 180 deg, where the Gibbs angle would wrap past
+    pi). Always True without pressure (the zero-pressure chain is not checked, module
+    docstring)."""
+    if not spec.pressure:
+        return jnp.ones((), bool)
+    geo = geometry(x_cell, spec, params)
+    P = pressure_value(params)
+    clear = jnp.ones((), bool)
+    for j, gap in enumerate(spec.gaps):
+        if gap.flooded:
+            continue
+        gl, gr = geo[j], geo[(j + 1) % spec.n_hairs]
+        hit = pressure.arc_crosses(
+            gl.x, gl.z, gl.node[1], params.D + gr.x, gr.z, gr.node[0], P, n_arc, substrate=False
+        )
+        pull_a, pull_b = _end_pulls(gl, gr, spec, params)
+        pa, pb = gl.psi[gl.node[1]], gr.psi[gr.node[0]]
+        # right normal of a hair with tangent (sin psi, cos psi) is (cos psi, -sin psi)
+        hit = hit | (pull_a[0] * jnp.cos(pa) - pull_a[1] * jnp.sin(pa) <= 0.0)
+        hit = hit | (pull_b[0] * jnp.cos(pb) - pull_b[1] * jnp.sin(pb) >= 0.0)
+        clear = clear & ~hit
+    return clear
+
+
+def gap_floods(x_cell, spec: ChainSpec, params: HairParams):
+    """Per gap of one periodic cell (flooded gaps: False), whether its interface arc reaches the
+    substrate (:func:`jaxhair.pressure.arc_lowest_z` < 0, exact): the sag transition, after
+    which the liquid wets that gap down to the substrate (a P1 or F row: C; the doublet's
+    lower gap: U). All False without pressure."""
+    out = []
+    geo = geometry(x_cell, spec, params)
+    for j, gap in enumerate(spec.gaps):
+        if gap.flooded or not spec.pressure:
+            out.append(jnp.zeros((), bool))
+            continue
+        gl, gr = geo[j], geo[(j + 1) % spec.n_hairs]
+        ia, ib = gl.node[1], gr.node[0]
+        low = pressure.arc_lowest_z(
+            gl.x[ia], gl.z[ia], params.D + gr.x[ib], gr.z[ib], pressure_value(params)
+        )
+        out.append(low < 0.0)
+    return jnp.stack(out)
 
 
 # ---------------------------------------------------------------- periodic states
@@ -432,6 +577,22 @@ def from_analytic(spec: ChainSpec, params: HairParams, s0):
     psi = psi.at[0].set(omega)
     x0 = encode_hair(psi, [s0], pieces)
     return x0 if kind == "P1" else jnp.concatenate([x0, encode_hair(-psi, [s0], pieces)])
+
+
+def from_f_solution(spec: ChainSpec, params: HairParams):
+    """One periodic F cell (:func:`f_spec`) sampled from the exact F hair of
+    :func:`jaxhair.laplace.psi_profile` (eq. fullySuspendedLaplace: buckled above w_B, bent
+    for Omega != 0) for P > 0, the straight hair at Omega otherwise; scalar ``params``. Polish
+    with :func:`polish`."""
+    if spec.gaps != (Gap("tip", "tip"),) or len(spec.pieces[0]) != 1:
+        raise ValueError("expected an f_spec cell")
+    n = spec.pieces[0][0]
+    P = pressure_value(params)
+    s = jnp.arange(n + 1) / n
+    p_safe = jnp.where(P > 0, P, 1.0)
+    bent = laplace.psi_profile(s, params.w, p_safe, params.D, params.omega)
+    psi = jnp.where(P > 0, bent, 0.0 * s + params.omega)
+    return encode_hair(psi.at[0].set(params.omega), [], (n,))
 
 
 class Polished(NamedTuple):
@@ -556,6 +717,10 @@ class Stability(NamedTuple):
         pin_margin: smallest Gibbs margin theta_pin - beta of the pinned contacts [rad] (+inf if
             none); > 0: every bound is active with the right multiplier sign.
         contacts_ok: free contacts strictly inside (0, 1), in their static order.
+        arcs_clear: every interface stays inside its gap (:func:`gap_arcs_clear`; True without
+            pressure).
+        floods: some interface arc reaches the substrate (:func:`gap_floods`): that gap floods
+            (the sag transition), so the state is not kept.
         grad_norm: gradient norm of the periodic energy at the state (wrt all variables).
         converged: ``grad_norm < tol``.
         periodic_stable: an isolated minimum when periodicity is enforced (k = 0 only).
@@ -568,6 +733,8 @@ class Stability(NamedTuple):
     lam_k: jax.Array
     pin_margin: jax.Array
     contacts_ok: jax.Array
+    arcs_clear: jax.Array
+    floods: jax.Array
     grad_norm: jax.Array
     converged: jax.Array
     periodic_stable: jax.Array
@@ -594,7 +761,9 @@ def stability(x_cell, spec: ChainSpec, params: HairParams, k=None, *, tol=1e-8) 
     pin_margin = jnp.min(jnp.where(jnp.isnan(pin), jnp.inf, pin))
     g = jnp.linalg.norm(jax.grad(lambda v: energy(v, spec, params))(x_cell))
     inside = _contacts_ok(x_cell, spec)
-    ok = inside & (g < tol) & (pin_margin > 0)
+    clear = gap_arcs_clear(x_cell, spec, params)
+    floods = jnp.any(gap_floods(x_cell, spec, params))
+    ok = inside & clear & ~floods & (g < tol) & (pin_margin > 0)
     return Stability(
         lam_min=lam[i],
         k_min=k[i],
@@ -602,6 +771,8 @@ def stability(x_cell, spec: ChainSpec, params: HairParams, k=None, *, tol=1e-8) 
         lam_k=lam,
         pin_margin=pin_margin,
         contacts_ok=inside,
+        arcs_clear=clear,
+        floods=floods,
         grad_norm=g,
         converged=g < tol,
         periodic_stable=ok & (lam[0] > 0),
@@ -615,6 +786,10 @@ def verdict(st: Stability) -> str:
         return f"not an equilibrium (|grad| = {float(st.grad_norm):.1e})"
     if not bool(st.contacts_ok):
         return "a free contact left its interval (outside this static spec)"
+    if not bool(st.arcs_clear):
+        return "an interface arc leaves its gap (through a hair, or from its dry side)"
+    if bool(st.floods):
+        return "an interface arc reaches the substrate: the gap floods (sag transition)"
     if not float(st.pin_margin) > 0:
         return f"depinned: Gibbs margin {math.degrees(float(st.pin_margin)):+.3f} deg"
     if not float(st.lam_k0) > 0:
@@ -630,18 +805,23 @@ def verdict(st: Stability) -> str:
 # ---------------------------------------------------------------- batched drivers
 
 
-# The chain model has no Laplace pressure: only these fields are batched (and rebuilt in order).
+# The batched fields, in HairParams order (a_over_dy before pressure), rebuilt in that order.
 _CHAIN_FIELDS = ("theta", "w", "D", "omega", "a_over_dy")
 
 
-def _batch(params: HairParams, *extra):
-    if params.pressure is not None:  # pytree structure, so known outside jit
-        raise ValueError("params.pressure must be None: the chain model has no Laplace pressure")
-    fields = [getattr(params, name) for name in _CHAIN_FIELDS]
+def _batch(spec: ChainSpec, params: HairParams, *extra):
+    """(shape, flat leaves, number of HairParams leaves): params broadcast with ``extra``."""
+    if params.pressure is not None and not spec.pressure:  # pytree structure: known outside jit
+        raise ValueError(
+            "params.pressure is set but the spec has no pressure terms: build it with "
+            "pressure=True (e.g. p1_spec(..., pressure=True))"
+        )
+    names = _CHAIN_FIELDS + (("pressure",) if params.pressure is not None else ())
+    fields = [getattr(params, name) for name in names]
     leaves = [jnp.asarray(v, float) for v in (*fields, *extra)]
     shape = jnp.broadcast_shapes(*(v.shape for v in leaves))
     flat = [jnp.broadcast_to(v, shape).reshape(-1) for v in leaves]
-    return shape, flat
+    return shape, flat, len(names)
 
 
 def _unbatch(shape, tree):
@@ -654,11 +834,11 @@ def stability_at_theta(spec: ChainSpec, params: HairParams, s0, k, n_iter: int =
     equilibrium's s0, e.g. from :func:`jaxhair.analytic.equilibria`), Newton on the discrete
     energy at fixed theta, then :func:`stability` over cell wavenumbers ``k``. ``params``
     leaves and ``s0`` broadcast together (batch); returns ``(Polished, Stability)``."""
-    shape, flat = _batch(params, s0)
+    shape, flat, n_p = _batch(spec, params, s0)
 
     def one(*v):
-        p = HairParams(*v[:5])
-        pol = polish(from_analytic(spec, p, v[5]), spec, p, n_iter)
+        p = HairParams(*v[:n_p])
+        pol = polish(from_analytic(spec, p, v[n_p]), spec, p, n_iter)
         return pol, stability(pol.x, spec, p, k)
 
     return _unbatch(shape, jax.vmap(one)(*flat))
@@ -670,11 +850,11 @@ def stability_at_contact(spec: ChainSpec, params: HairParams, s0, k, n_iter: int
     exact shape at s0, Newton on the shape at fixed s0 (:func:`polish_at_contacts`), theta set
     to the resulting equilibrium angle, then :func:`stability` over ``k``. ``params.theta`` is
     ignored; batched like :func:`stability_at_theta`. Returns ``(Polished, Stability)``."""
-    shape, flat = _batch(params, s0)
+    shape, flat, n_p = _batch(spec, params, s0)
 
     def one(*v):
-        p = HairParams(*v[:5])
-        pol = polish_at_contacts(from_analytic(spec, p, v[5]), spec, p, n_iter)
+        p = HairParams(*v[:n_p])
+        pol = polish_at_contacts(from_analytic(spec, p, v[n_p]), spec, p, n_iter)
         p = dataclasses.replace(p, theta=_young(spec, pol.theta, p))
         return pol, stability(pol.x, spec, p, k)
 
@@ -686,11 +866,11 @@ def edges_at_contact(spec: ChainSpec, params: HairParams, s0, n_iter: int = 8):
     """Like :func:`stability_at_contact` but only the real k = 0 and k = pi blocks: returns
     ``(theta, lam_0, lam_pi, pin_margin, grad_norm)``, the cheap path for locating band edges
     once a wavenumber scan has shown the extremes sit at the ends of [0, pi]."""
-    shape, flat = _batch(params, s0)
+    shape, flat, n_p = _batch(spec, params, s0)
 
     def one(*v):
-        p = HairParams(*v[:5])
-        pol = polish_at_contacts(from_analytic(spec, p, v[5]), spec, p, n_iter)
+        p = HairParams(*v[:n_p])
+        pol = polish_at_contacts(from_analytic(spec, p, v[n_p]), spec, p, n_iter)
         p = dataclasses.replace(p, theta=_young(spec, pol.theta, p))
         lam = edge_spectra(pol.x, spec, p)[:, 0]
         pin = pinning(pol.x, spec, p)
@@ -698,6 +878,153 @@ def edges_at_contact(spec: ChainSpec, params: HairParams, s0, n_iter: int = 8):
         return pol.theta, lam[0], lam[1], margin, pol.grad_norm
 
     return _unbatch(shape, jax.vmap(one)(*flat))
+
+
+def from_u_start(spec: ChainSpec, params: HairParams):
+    """One periodic U cell (:func:`u_spec`) sampled from the exact zero-pressure doublet shape
+    at s0 = 0 (:func:`jaxhair.analytic.psi_profile`: hair 0 bends toward hair 1 across the tip
+    gap, hair 1 is its mirror image); scalar ``params``, vertical roots. Polish with
+    :func:`polish` (under pressure the shape moves)."""
+    if spec.gaps != (Gap("tip", "tip"), Gap(flooded=True)) or spec.pieces[0] != spec.pieces[1]:
+        raise ValueError("expected a u_spec cell")
+    n = spec.pieces[0][0]
+    prm = HairParams(params.theta, params.w, params.D, 0.0 * params.w)
+    s = jnp.arange(n + 1) / n
+    psi = analytic.psi_profile(Scene("P2"), prm, 0.0 * params.w, s).at[0].set(0.0)
+    return jnp.concatenate([encode_hair(psi, [], (n,)), encode_hair(-psi, [], (n,))])
+
+
+_STARTS = {"F": from_f_solution, "U": from_u_start}
+
+
+@partial(jax.jit, static_argnums=(0, 1), static_argnames=("n_iter",))
+def _solved_stability(state: str, spec: ChainSpec, params: HairParams, k, n_iter: int):
+    shape, flat, n_p = _batch(spec, params)
+
+    def one(*v):
+        p = HairParams(*v[:n_p])
+        pol = polish(_STARTS[state](spec, p), spec, p, n_iter)
+        return pol, stability(pol.x, spec, p, k)
+
+    return _unbatch(shape, jax.vmap(one)(*flat))
+
+
+def f_stability(spec: ChainSpec, params: HairParams, k, n_iter: int = 12):
+    """The F state of every hair alike (:func:`from_f_solution`, then Newton on the periodic
+    energy, :func:`polish`) and its stability over cell wavenumbers ``k`` (k = 0: every hair
+    bends alike, the single-hair F of :mod:`jaxhair.laplace`; k = pi: neighbours in antiphase).
+    ``params`` leaves broadcast together (batch); returns ``(Polished, Stability)``;
+    ``Stability.pin_margin`` is the Gibbs margin of the tips' two faces (< 0: F -> C or P)."""
+    return _solved_stability("F", spec, params, k, n_iter=n_iter)
+
+
+def u_stability(spec: ChainSpec, params: HairParams, k, n_iter: int = 12):
+    """The unzipped doublet U (:func:`u_spec`; start :func:`from_u_start`, then Newton) and its
+    stability over cell wavenumbers ``k`` (per cell of two hairs), batched like
+    :func:`f_stability`. ``Stability.pin_margin`` is the Gibbs margin of the bridging arc at the
+    tips (< 0: U -> C, the paper's bridging interface depinning, here with the arc's angle);
+    ``floods``: the bridging arc reaches the substrate."""
+    return _solved_stability("U", spec, params, k, n_iter=n_iter)
+
+
+# one program instead of eager dispatch of its root scan (seconds per call on the host)
+_depinning_theta = jax.jit(laplace.depinning_theta)
+
+
+class CriticalPoint(NamedTuple):
+    """The critical point of P1 under a Laplace pressure (:func:`pressure_critical_point`).
+
+    Attributes:
+        theta: its Young angle [rad]: on the F -> P depinning line at ``w``,
+            ``pi/2 + beta + psi_tip(w)`` (:func:`jaxhair.laplace.depinning_theta`), which the
+            discrete equilibrium angle at s0 -> 1 approaches. For tilted hairs under pressure
+            the F hair is bent (psi_tip > Omega), so this lies above the paper's
+            ``pi/2 + beta + Omega`` (:func:`jaxhair.laplace.critical_theta`; 0.26 deg at
+            P = 0.1, D = 2, Omega = 5 deg); the two agree for Omega = 0 (below w_B) or P = 0.
+        w: its flexibility, extrapolated to s0 -> 1 (NaN if no bracket was found).
+        w_eps: the w where the discrete fold sits at s0 = 1 - eps, one per ``eps``.
+        theta_eps: the discrete equilibrium angle there [rad].
+        eps: the distances 1 - s0 used.
+        found: a sign change of the k = 0 eigenvalue was bracketed for every eps.
+    """
+
+    theta: float
+    w: float
+    w_eps: np.ndarray
+    theta_eps: np.ndarray
+    eps: np.ndarray
+    found: bool
+
+
+def pressure_critical_point(
+    P,
+    D,
+    omega=0.0,
+    *,
+    n_lower: int = 16,
+    n_upper: int = 16,
+    eps=(4e-3, 2e-3, 1e-3),
+    w_range=(0.05, 20.0),
+    n_grid: int = 32,
+    rounds: int = 7,
+    edges=None,
+) -> CriticalPoint:
+    """Critical point of P1 under pressure P (one point, host level): where the P1 -> F fold
+    leaves s0 = 1, the w with d theta_eq/d s0 (s0 -> 1) = 0, on the F -> P depinning line.
+    The paper gives only its theta (90 deg + beta + Omega, exact for vertical hairs); its w
+    comes from the discrete singlet (:func:`p1_spec` with
+    pressure, N = n_lower + n_upper): for each ``eps`` the w where the periodic (k = 0)
+    eigenvalue of the equilibrium at s0 = 1 - eps changes sign (multisection on a log grid of
+    ``n_grid`` points over ``w_range``, ``rounds`` refinements), then the quadratic
+    extrapolation of w(eps) to eps = 0 (1 - s0_fold is linear in w - w_c; three eps by default).
+    At P = 0 this reproduces 1/sqrt(D) (eq. criticalPoint) to ~1e-6 (tests/test_chain_pressure.py).
+    ``P``, ``D``, ``omega`` [rad] are floats. Each call runs ``rounds + 1`` batched solves of
+    ``n_grid x len(eps)`` equilibria (one compiled program per spec and batch size) with
+    ``edges`` (default :func:`edges_at_contact`; :func:`jaxhair.stored.pressure_critical_point`
+    passes its stored program, which a new process neither traces nor compiles again)."""
+    spec = p1_spec(n_lower, n_upper, pressure=True)
+    eps = np.asarray(eps, float)
+    n_e = eps.size
+    lo = np.full(n_e, w_range[0])
+    hi = np.full(n_e, w_range[1])
+    found = np.ones(n_e, bool)
+    theta_eps = np.full(n_e, np.nan)
+    t = np.linspace(0.0, 1.0, n_grid)
+    for r in range(rounds + 1):
+        if r == 0:  # log grid first: the bracket may span decades
+            w = np.exp(np.log(lo)[:, None] + np.log(hi / lo)[:, None] * t)
+        else:
+            w = lo[:, None] + (hi - lo)[:, None] * t
+        s0 = np.broadcast_to(1.0 - eps[:, None], w.shape)
+        prm = HairParams(
+            jnp.full(w.size, 0.5 * math.pi),
+            jnp.asarray(w.ravel()),
+            jnp.full(w.size, float(D)),
+            jnp.full(w.size, float(omega)),
+            jnp.zeros(w.size),
+            jnp.full(w.size, float(P)),
+        )
+        theta, lam0, _, _, _ = (edges or edges_at_contact)(spec, prm, jnp.asarray(s0.ravel()))
+        lam0 = np.asarray(lam0).reshape(w.shape)
+        theta = np.asarray(theta).reshape(w.shape)
+        neg = lam0 < 0
+        i = np.argmax(neg, axis=1)
+        ok = neg[np.arange(n_e), i] & (i > 0) & ~neg[np.arange(n_e), np.maximum(i - 1, 0)]
+        found &= ok
+        i = np.maximum(i, 1)
+        lo, hi = w[np.arange(n_e), i - 1], w[np.arange(n_e), i]
+        theta_eps = theta[np.arange(n_e), i]
+    w_eps = 0.5 * (lo + hi)
+    if n_e >= 3 and np.allclose(eps[:3], eps[0] / np.array([1.0, 2.0, 4.0])):
+        w_c = (8.0 * w_eps[2] - 6.0 * w_eps[1] + w_eps[0]) / 3.0  # quadratic in eps, eps_0 = 4e
+    elif n_e >= 2:
+        w_c = w_eps[-1] - eps[-1] * (w_eps[-1] - w_eps[-2]) / (eps[-1] - eps[-2])
+    else:
+        w_c = w_eps[-1]
+    ok = bool(found.all())
+    w_c = float(w_c) if ok else math.nan
+    theta_c = float(_depinning_theta(w_c, float(P), float(D), float(omega)))
+    return CriticalPoint(theta_c, w_c, w_eps, theta_eps, eps, ok)
 
 
 def _young(spec: ChainSpec, theta_shape, params):

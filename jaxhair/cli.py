@@ -55,8 +55,12 @@ def _check_common(args):
     if pressure is not None:
         lim = 2.0 / args.D
         _require("--pressure", pressure, -lim, lim, f"({-lim:.6g}, {lim:.6g}) (|P| D / 2 < 1)")
-        if pressure != 0.0 and getattr(args, "state", None) == "P2":
-            raise _InputError("--pressure must be 0 for --state P2 (pressure: P1 and F only)")
+        point = getattr(args, "func", None) is cmd_point
+        if pressure != 0.0 and getattr(args, "state", None) == "P2" and not point:
+            raise _InputError(
+                "--pressure must be 0 for --state P2 here (the doublet under pressure: "
+                "`jaxhair point --state P2 --pressure P`; maps and shapes: P1 and F only)"
+            )
 
 
 def _setup_jax():
@@ -71,24 +75,54 @@ def _setup_jax():
 def _pressure_lines(args, out):
     """Laplace-pressure additions to a boundaries answer (jaxhair.laplace): ``buckling_w``
     (Omega = 0, else None), the ``"F->P (tip depinning)"`` curve [[theta_deg, w], ...] and the
-    critical point's theta moved to 90 + beta + Omega (its w is the zero-pressure one)."""
+    critical point under pressure (P1 in 2D: its w from the discrete singlet,
+    jaxhair.chain.pressure_critical_point, its theta on the depinning line there)."""
     import numpy as np
 
-    from jaxhair import laplace
+    from jaxhair import laplace, stored
 
     P, D, om = args.pressure, args.D, args.omega * DEG
     ws = np.linspace(args.w_max / 200, args.w_max, 200)
-    th = np.asarray(laplace.depinning_theta(w=ws, P=P, D=D, omega=om)) / DEG
+    th = stored.f_lines(ws, P, D, om)["depinning_theta"] / DEG
     ok = np.isfinite(th)
     out["pressure"] = P
     out["buckling_w"] = _num(laplace.buckling_w(P, D)) if args.omega == 0.0 else None
     out["curves"]["F->P (tip depinning)"] = np.stack([th[ok], ws[ok]], 1).tolist()
-    theta_c = float(laplace.critical_theta(P, D, om)) / DEG
-    if out.get("critical_point"):
+    # the sag transition: the F arc reaches the substrate once the (buckled) tips sink below
+    # its sag: the first w where it does (a log grid up to 100 w_max, then a fine grid in the
+    # bracket: ~2e-5 relative; None if it does not)
+    wf = np.geomspace(1e-3, 100.0 * args.w_max, 1025)
+    w_sag = None
+    for _ in range(2):
+        floods = stored.f_lines(wf, P, D, om)["floods"]
+        if not floods.any():
+            break
+        i = int(np.argmax(floods))
+        w_sag = _num(wf[i])
+        wf = np.linspace(wf[max(i - 1, 0)], wf[i], 1025)
+    out["F->C (sag)"] = {
+        "sag_pressure_straight": _num(laplace.sag_pressure(D, om)),
+        "floods_from_w": w_sag,
+    }
+    crit = "the critical point is the zero-pressure one"
+    if out.get("critical_point") and args.state == "P1" and not args.three_d:
+        cp = stored.pressure_critical_point(P, D, om)
+        out["critical_point"] = {
+            "theta_deg": _num(cp.theta / DEG),
+            "w": _num(cp.w),
+            "source": "discrete singlet under pressure (jaxhair.chain.pressure_critical_point, "
+            "N = 32, extrapolated to s0 -> 1)",
+        }
+        crit = "the critical point is computed at this pressure"
+    elif out.get("critical_point"):
+        theta_c = float(laplace.critical_theta(P, D, om)) / DEG
         out["critical_point"] = {**out["critical_point"], "theta_deg": theta_c}
+        crit = (
+            "the critical point's theta is moved to 90 + beta + Omega, its w is the "
+            "zero-pressure one"
+        )
     out["note"] = (
-        "curves other than 'F->P (tip depinning)' are the zero-pressure analytic ones; the "
-        "critical point's w is the zero-pressure value"
+        f"curves other than 'F->P (tip depinning)' are the zero-pressure analytic ones; {crit}"
     )
 
 
@@ -216,6 +250,30 @@ def _f_point(args, p, n_segments):
     }
 
 
+def _u_point(args, p, n_segments):
+    """The unzipped doublet U under pressure (jaxhair.chain.u_stability: a cell of two mirror
+    hairs, the lower gap flooded, the tips bridged by an arc; Newton from the exact
+    zero-pressure doublet at s0 = 0): where a P2 under pressure goes when its lower gap floods
+    or its contacts reach the substrate."""
+    from jaxhair import chain, stored
+
+    st, psi_tip, energy = stored.u_state(p, n_segments)
+    metastable = bool(st.stable)
+    depinned = bool(st.converged) and not float(st.pin_margin) > 0
+    return {
+        "state": "U",
+        "psi_tip_deg": _num(psi_tip / DEG),
+        "energy": _num(energy),
+        "min_eigenvalue": _num(st.lam_min),
+        "pin_margin_deg": _num(st.pin_margin / DEG),
+        "converged": bool(st.converged),
+        "metastable": metastable,
+        "outcome": "U" if metastable else ("C" if depinned else "none"),
+        "reason": chain.verdict(st),
+        "n_segments": n_segments,
+    }
+
+
 def cmd_point(args):
     import dataclasses
     from concurrent.futures import ThreadPoolExecutor
@@ -241,7 +299,9 @@ def cmd_point(args):
         return
     scene = Scene(args.state, tilted=args.omega != 0.0, three_d=args.three_d)
     # under pressure the analytic core has no pressure: its rows only warm-start the minimiser
-    scene_d = dataclasses.replace(scene, tilted=True, pressure=True) if pressure else scene
+    # (the doublet keeps vertical, untilted roots)
+    tilt = args.state == "P1"
+    scene_d = dataclasses.replace(scene, tilted=tilt, pressure=True) if pressure else scene
     # the discrete program does not depend on the exact core's answer (its start is a traced
     # input): it is compiled (or loaded) in a second thread while the exact core runs
     mesh, options = _discrete_setup(scene_d, args.n)
@@ -270,6 +330,12 @@ def cmd_point(args):
             "outcome": found["outcome"],
             "F": _f_point(args, p, args.n),
         }
+        if args.state == "P2":
+            # a doublet whose lower gap floods (or whose contacts reach the substrate) goes to
+            # U, which holds if metastable and collapses to C if its bridging arc depins
+            out["U"] = _u_point(args, p, args.n)
+            if found["outcome"] == "U":
+                out["outcome"] = out["U"]["outcome"]
     else:
         out = {
             "analytic": rows,

@@ -138,7 +138,8 @@ class Observables(NamedTuple):
         psi_tip: psi(1).
         alpha: direction of the interface force on the tip from +z (atan2(Lambda_x, Lambda_z)
             for P1, pi/2 for P2; under pressure the arc's tangent at the tip, that angle plus
-            the arc's half angle arcsin(|Lambda| P / 2)).
+            the arc's half angle arcsin(c P / 2), c its chord: |Lambda| for P1, D - 2 x(1)
+            for P2).
         lam: interface length |Lambda|.
         x_tip: x(1) - x(0), horizontal tip displacement.
         pinned: Gibbs pinning test alpha - psi_tip < theta_pin (paper eq. depin; anti-Cassie
@@ -147,9 +148,14 @@ class Observables(NamedTuple):
             (2 x_tip >= D); P1, the tip reaches the next hair's contact point (x(1) - x(s0)
             >= D, the analytic core's ``SHAPE_CLEARANCE``); under pressure also where the arc
             meets hair n+1 from its dry side (contact angle there >= pi: the arc would cross
-            the hair), no arc of radius 1/P spans the chord, or the arc leaves its gap anywhere
-            along it (below the substrate, or through hair n or n+1:
-            :func:`jaxhair.pressure.arc_leaves_gap`).
+            the hair), no arc of radius 1/P spans the chord, or the arc crosses hair n or n+1
+            anywhere along it (:func:`jaxhair.pressure.arc_crosses`); for P2 under pressure,
+            where either arc does not fit, crosses a hair, meets a hair from its dry side, or
+            (the tip arc) reaches the substrate.
+        floods: under pressure, the interface arc (P2: the arc between the contact points
+            s0) reaches the substrate (:func:`jaxhair.pressure.arc_lowest_z` < 0): the sag
+            transition, the liquid wets the gap down to the substrate (P1: C, P2: U). False
+            without pressure.
     """
 
     s0: jax.Array
@@ -160,6 +166,7 @@ class Observables(NamedTuple):
     x_tip: jax.Array
     pinned: jax.Array
     touching: jax.Array
+    floods: jax.Array
 
 
 def _sinc(x):
@@ -350,22 +357,60 @@ def rule_positions(scene: Scene, params: HairParams, mesh: Mesh, y):
 
 
 def pressure_interface(scene: Scene, params: HairParams, mesh: Mesh, y):
-    """Interface and pressure energy of P1 under a Laplace pressure, relative to F at the same
-    P [gamma L] (module :mod:`jaxhair.pressure`): the arc of radius 1/P from the tip of hair n
-    to the contact point on hair n+1 (``length - P x arc-chord area``) plus ``P int z dx`` along
-    the chord and up the wetted part of hair n+1, minus the same for straight F hairs
-    (``D g(P D/2) + P D cos(Omega)``). Equals ``|Lambda| - D`` at P = 0."""
+    """Interface and pressure energy under a Laplace pressure, relative to F at the same P
+    [gamma L per hair] (module :mod:`jaxhair.pressure`); equals the flat interface term
+    (``|Lambda| - D``, P2: ``-(x(1) - x(s0))``) at P = 0.
+
+    P1: the arc of radius 1/P from the tip of hair n to the contact point on hair n+1
+    (``length - P x arc-chord area``) plus ``P int z dx`` along the chord and up the wetted part
+    of hair n+1, minus the same for straight F hairs (``D g(P D/2) + P D cos(Omega)``).
+
+    P2 (mirror-image pairs, period 2D, per hair half of it): the arc joining the facing tips
+    (chord ``D - 2 x(1)`` at height z(1)) and the arc joining the contact points of the
+    outward-leaning sides (chord ``D + 2 x(s0)`` at height z(s0)); the liquid's lower boundary
+    runs along both chords and down and up the two wetted parts above s0, each contributing
+    ``int_s0^1 z dx`` of this hair's polygon."""
     P = pressure_value(params)
     x, z = rule_positions(y=y, scene=scene, params=params, mesh=mesh)
     n1 = mesh.n_lower
+    om = root_angle(scene, params)
+    ref = pressure.arc_energy(params.D, P) + P * params.D * jnp.cos(om)
+    if scene.state == "P2":
+        c_tip, c_s0 = params.D - 2.0 * x[-1], params.D + 2.0 * x[n1]
+        wetted = pressure.polyline_z_dx(x[n1:], z[n1:])
+        path = z[-1] * c_tip + z[n1] * c_s0 + 2.0 * wetted
+        arcs = pressure.arc_energy(c_tip, P) + pressure.arc_energy(c_s0, P)
+        return 0.5 * (arcs + P * path) - ref
     xc, zc = params.D + x[n1], z[n1]  # contact point on hair n+1
     c = jnp.sqrt((xc - x[-1]) ** 2 + (zc - z[-1]) ** 2)
     area_path = pressure.chord_z_dx(x[-1], z[-1], xc, zc) + pressure.polyline_z_dx(
         params.D + x[n1:], z[n1:]
     )
-    om = root_angle(scene, params)
-    ref = pressure.arc_energy(params.D, P) + P * params.D * jnp.cos(om)
     return pressure.arc_energy(c, P) + P * area_path - ref
+
+
+def _doublet_arcs_cross(params, mesh, x, z, psi):
+    """Under pressure, ``(crosses, floods)`` of the doublet: whether either arc crosses a hair
+    (:func:`jaxhair.pressure.arc_crosses`, with the mirror hair at D - x; the tip arc also
+    below the substrate), does not fit (chord > 2/|P|), or meets a hair from its dry side (at
+    the tip the arc must leave on the hair's inner face, |psi_tip - phi_tip| < pi/2, at s0
+    arrive on its outer face, psi0 + phi_s0 < pi/2, phi the arcs' half angles); and whether
+    the arc between the contact points reaches the substrate (the lower gap floods: U).
+    ``x, z``: the hair's node positions (:func:`rule_positions`)."""
+    P = pressure_value(params)
+    n1, tip = mesh.n_lower, mesh.n_segments
+    c_tip, c_s0 = params.D - 2.0 * x[-1], params.D + 2.0 * x[n1]
+    phi_tip = pressure.arc_half_angle(c_tip, P)
+    phi_s0 = pressure.arc_half_angle(c_s0, P)
+    bad = ~pressure.fits(c_tip, P) | ~pressure.fits(c_s0, P)
+    bad = bad | (jnp.abs(psi[-1] - phi_tip) >= 0.5 * math.pi)
+    bad = bad | (psi[n1] + phi_s0 >= 0.5 * math.pi)
+    # tip gap: hair 0 to its mirror image rooted at D; s0 gap: the mirror image rooted at -D
+    # (hair -1) to hair 0
+    bad = bad | pressure.arc_crosses(x, z, tip, params.D - x, z, tip, P)
+    bad = bad | pressure.arc_crosses(-params.D - x, z, n1, x, z, n1, P, substrate=False)
+    floods = pressure.arc_lowest_z(-params.D - x[n1], z[n1], x[n1], z[n1], P) < 0.0
+    return bad, floods
 
 
 def observables(scene: Scene, params: HairParams, mesh: Mesh, y) -> Observables:
@@ -374,6 +419,7 @@ def observables(scene: Scene, params: HairParams, mesh: Mesh, y) -> Observables:
     dx, dz, psi = _upper_chord(scene, params, mesh, y, need_z=True)
     lam = _interface_length(dx, dz, scene, params)
     crosses = False
+    floods = jnp.zeros(jnp.shape(dx), bool)
     if scene.state == "P1":
         alpha = jnp.arctan2(params.D - dx, -dz)
         if scene.pressure:
@@ -385,12 +431,22 @@ def observables(scene: Scene, params: HairParams, mesh: Mesh, y) -> Observables:
             crosses = (math.pi - (alpha - phi) + psi[mesh.n_lower] >= math.pi) | ~pressure.fits(
                 lam, pressure_value(params)
             )
-            # and anywhere along the arc: below the substrate, or through either hair
+            # and anywhere along the arc, through either hair; reaching the substrate (exact
+            # lowest point) is the sag transition, not a crossing
+            P = pressure_value(params)
             x_n, z_n = rule_positions(scene, params, mesh, y)
-            crosses = crosses | pressure.arc_leaves_gap(
-                x_n, z_n, mesh.n_lower, params.D, pressure_value(params)
+            n1, tip = mesh.n_lower, mesh.n_segments
+            crosses = crosses | pressure.arc_crosses(
+                x_n, z_n, tip, params.D + x_n, z_n, n1, P, substrate=False
             )
+            floods = pressure.arc_lowest_z(x_n[-1], z_n[-1], params.D + x_n[n1], z_n[n1], P) < 0.0
             alpha = alpha + phi
+    elif scene.pressure:
+        # the tip arc leaves the tip turned down by its half angle from the horizontal chord
+        x_n, z_n = rule_positions(scene, params, mesh, y)
+        phi_tip = pressure.arc_half_angle(params.D - 2.0 * x_n[-1], pressure_value(params))
+        alpha = 0.5 * math.pi + phi_tip
+        crosses, floods = _doublet_arcs_cross(params, mesh, x_n, z_n, psi)
     else:
         alpha = jnp.full_like(dx, 0.5 * math.pi)
     d_lo, _, h1, _ = _increments(mesh, y)
@@ -399,7 +455,7 @@ def observables(scene: Scene, params: HairParams, mesh: Mesh, y) -> Observables:
     x_tip = h1 * lo_x + dx
     psi_tip = psi[-1]
     if scene.state == "P2":
-        touching = 2.0 * x_tip >= params.D
+        touching = (2.0 * x_tip >= params.D) | crosses
     else:
         # the interface runs from the tip to the next hair's contact point, D - dx to the
         # right of it: at dx >= D it would run backwards (as analytic.SHAPE_CLEARANCE)
@@ -413,6 +469,7 @@ def observables(scene: Scene, params: HairParams, mesh: Mesh, y) -> Observables:
         x_tip=x_tip,
         pinned=alpha - psi_tip < theta_pin,
         touching=touching,
+        floods=floods,
     )
 
 

@@ -49,10 +49,13 @@ __all__ = [
     "critical_theta",
     "depinning_theta",
     "f_collapse_theta",
+    "f_floods",
+    "f_sag",
     "f_solution",
     "load_parameter",
     "psi_profile",
     "psi_tip",
+    "sag_pressure",
 ]
 
 # Fundamental root in psi_tip: the residual is scanned on this many points of (|Omega|, pi) and
@@ -250,7 +253,11 @@ def f_collapse_theta(P, D):
 
 def critical_theta(P, D, omega=0.0):
     """Young angle of the critical point under pressure, ``pi/2 + beta + Omega`` [rad]
-    (paper Sec. Laplace pressure). The critical w is not predicted by the paper."""
+    (paper Sec. Laplace pressure). Exact for vertical hairs below w_B and at P = 0; for tilted
+    hairs under pressure the F hair is bent at the critical w (psi_tip > Omega) and the critical
+    point lies on the depinning line, ``depinning_theta(w_c)``, a little higher (0.26 deg at
+    P = 0.1, D = 2, Omega = 5 deg). The critical w is not predicted by the paper:
+    :func:`jaxhair.chain.pressure_critical_point` computes both."""
     return 0.5 * math.pi + beta(P, D) + jnp.asarray(omega)
 
 
@@ -258,3 +265,32 @@ def depinning_theta(w, P, D, omega=0.0):
     """F -> P line: the bent F tip depins on the face it leans away from for
     ``theta < |psi_tip| + pi/2 + beta`` [rad] (paper, last paragraph of the Laplace section)."""
     return jnp.abs(psi_tip(w, P, D, omega)) + 0.5 * math.pi + beta(P, D)
+
+
+def f_sag(P, D):
+    """Depth of the F arc's lowest point below the tips [L]: the arc of radius 1/P on the
+    chord D between tips at equal height sags by ``(1/P)(1 - cos beta)`` at its middle
+    (P > 0); 0 for P <= 0 (it bulges up, its lowest points are the tips)."""
+    P = jnp.asarray(P, float)
+    u = 0.5 * D * jnp.maximum(P, 0.0)
+    # R (1 - cos beta) = (D/2) u / (1 + sqrt(1 - u^2)), free of cancellation at small P
+    return 0.5 * D * u / (1.0 + jnp.sqrt(jnp.maximum(1.0 - u * u, 0.0)))
+
+
+def f_floods(w, P, D, omega=0.0):
+    """Whether the F arc reaches the substrate (the sag transition, F -> C): its sag
+    (:func:`f_sag`) exceeds the tip height ``z_tip`` of the exact F hair (:func:`f_solution`;
+    bent for Omega != 0 or above w_B, so flooding can start at a w above which the tips sink).
+    Broadcasts; False for P <= 0."""
+    z_tip = f_solution(w, P, D, omega).z_tip
+    return (jnp.asarray(P) > 0) & (f_sag(P, D) > z_tip)
+
+
+def sag_pressure(D, omega=0.0):
+    """Pressure above which the arc between straight hairs at Omega reaches the substrate:
+    ``sag = cos(Omega)`` gives ``P_sag = 8 cos(Omega) / (4 cos^2(Omega) + D^2)`` [gamma/L]
+    (8 / (4 + D^2) for vertical hairs, always inside the range |P| D / 2 <= 1; D = 2 reaches
+    it only at the bound P = 1, where the arc is a half circle). Exact for vertical hairs below
+    w_B (they stay straight); for tilted or buckled F hairs use :func:`f_floods`."""
+    c = jnp.cos(jnp.asarray(omega, float))
+    return 8.0 * c / (4.0 * c * c + jnp.asarray(D, float) ** 2)

@@ -71,8 +71,9 @@ class Scene:
             anti-Cassie angle in the pinning test. Needs ``params.a_over_dy``.
         pressure: Laplace pressure terms (module :mod:`jaxhair.pressure`): interfaces are arcs
             of radius 1/P and the energy has ``-P x (liquid area)``. With ``False`` (default)
-            none of these terms is compiled and ``params.pressure`` is ignored. P1 only (the
-            doublet's two-height interfaces under pressure are not modelled).
+            none of these terms is compiled and ``params.pressure`` is ignored. For the doublet
+            (P2) both interfaces of the period are arcs: the one joining the facing tips and
+            the one joining the contact points s0 (:func:`jaxhair.discrete.pressure_interface`).
     """
 
     state: State = "P1"
@@ -82,11 +83,6 @@ class Scene:
 
     def __post_init__(self):
         check_state(self.state)
-        if self.state == "P2" and self.pressure:
-            raise ValueError(
-                "state 'P2' with pressure=True is not supported: Laplace pressure is modelled "
-                "for the singlet (P1, F, C) only"
-            )
         if self.state == "P2" and self.tilted:
             raise ValueError(
                 "state 'P2' with tilted=True is not supported: the doublet's mirror symmetry "

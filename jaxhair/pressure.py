@@ -32,9 +32,11 @@ import numpy as np
 
 __all__ = [
     "arc_energy",
+    "arc_crosses",
     "arc_half_angle",
     "arc_leaves_gap",
     "arc_length",
+    "arc_lowest_z",
     "arc_points",
     "arc_sag",
     "chord_z_dx",
@@ -165,25 +167,55 @@ def _crossings(px, pz, qx, qz):
     return (o1 * o2 < 0) & (o3 * o4 < 0)
 
 
+def arc_lowest_z(xa, za, xb, zb, P):
+    """Height of the lowest point of the arc of radius 1/|P| from (xa, za) to (xb, zb) [L]
+    (bulging to the right of the directed chord for P > 0), exact: the circle's bottom where
+    it lies on the arc, else the lower end. Written without the cancellation of
+    ``centre_z - R`` at small P (the sag of a nearly flat arc), and equal to min(za, zb) at
+    P = 0. The arc reaches the substrate where this is < 0 (the sag transition)."""
+    dx, dz = xb - xa, zb - za
+    c = jnp.sqrt(dx * dx + dz * dz)
+    sgn = jnp.where(P < 0, -1.0, 1.0)
+    bz = -sgn * dx / c  # bulge direction b = sign(P) x right normal (dz, -dx) / c: its z part
+    u = jnp.abs(0.5 * c * P)
+    root = jnp.sqrt(jnp.maximum(1.0 - u * u, 0.0))
+    a = jnp.abs(P)
+    safe_a = jnp.where(a > 0, a, 1.0)
+    # the bottom (direction (0, -1)) lies within the arc's half angle phi of b iff b_z <= -cos phi
+    on_arc = (a > 0) & (bz <= -root)
+    # mid_z - (R + b_z h), R + b_z h = (c^2/4)/(R + h) + (1 + b_z) h, h = R sqrt(1 - u^2)
+    depth = (0.25 * c * c * a / (1.0 + root)) + (1.0 + bz) * root / safe_a
+    bottom = 0.5 * (za + zb) - depth
+    return jnp.where(on_arc, jnp.minimum(bottom, jnp.minimum(za, zb)), jnp.minimum(za, zb))
+
+
+def arc_crosses(
+    left_x, left_z, node_a, right_x, right_z, node_b, P, n_arc: int = 33, *, substrate=True
+):
+    """Whether the interface arc of radius 1/P from node ``node_a`` of the left hair (x, z) to
+    node ``node_b`` of the right hair (x already shifted by its root's position) leaves its gap:
+    it dips below the substrate (z < 0, tested at the samples; only with ``substrate``, see
+    :func:`arc_lowest_z` for the exact test) or properly crosses any segment of either hair,
+    not only at its ends. The arc is sampled at ``n_arc`` points; its first (last) sampled
+    segment is not tested against the hair segments that meet at its start (end) node, which
+    it shares.
+    ``node_a``, ``node_b`` are static ints. Lengths in L; one configuration (vmap for batches)."""
+    ax, az = arc_points(left_x[node_a], left_z[node_a], right_x[node_b], right_z[node_b], P, n_arc)
+    last = n_arc - 2
+    hits = jnp.any(az[1:-1] < 0.0) if substrate else jnp.zeros((), bool)
+    for hx, hz, node, row in ((left_x, left_z, node_a, 0), (right_x, right_z, node_b, last)):
+        cross = _crossings(ax, az, hx, hz)
+        n_seg = hx.shape[0] - 1
+        for seg in (node - 1, node):  # the segments that share the arc's end node
+            if 0 <= seg < n_seg:
+                cross = cross.at[row, seg].set(False)
+        hits = hits | jnp.any(cross)
+    return hits
+
+
 def arc_leaves_gap(hair_x, hair_z, n_contact, D, P, n_arc: int = 33):
     """Whether the P1 interface arc (radius 1/P, from the tip of hair n to the contact point,
     node ``n_contact``, of hair n+1 = the same nodes shifted by ``D``) leaves its gap anywhere:
-    it dips below the substrate (z < 0) or crosses hair n or hair n+1 at any segment, not only
-    at its ends (the contact-angle test at the contact point sees only the last). The arc is
-    sampled at ``n_arc`` points; the segments next to its own two ends are not tested against
-    the hair segments that end there (they share that point). Lengths in L; one point (vmap
-    for batches)."""
-    xc, zc = D + hair_x[n_contact], hair_z[n_contact]
-    ax, az = arc_points(hair_x[-1], hair_z[-1], xc, zc, P, n_arc)
-    below = jnp.any(az[1:-1] < 0.0)
-    # hair n: every segment except the last, which ends at the arc's start (the tip)
-    cross_n = _crossings(ax, az, hair_x, hair_z)
-    cross_n = cross_n.at[0, -1].set(False)
-    # hair n+1: every segment; the two that meet at the contact node share the arc's end
-    cross_m = _crossings(ax, az, D + hair_x, hair_z)
-    last = n_arc - 2
-    if n_contact > 0:
-        cross_m = cross_m.at[last, n_contact - 1].set(False)
-    if n_contact < hair_x.shape[0] - 1:
-        cross_m = cross_m.at[last, n_contact].set(False)
-    return below | jnp.any(cross_n) | jnp.any(cross_m)
+    :func:`arc_crosses` with both hairs of the singlet. One point (vmap for batches)."""
+    tip = hair_x.shape[0] - 1
+    return arc_crosses(hair_x, hair_z, tip, D + hair_x, hair_z, n_contact, P, n_arc)

@@ -81,6 +81,8 @@ class RESULTS:
     eq_too_many_roots = 1048576
     eq_shape_failed = 2097152
     eq_root_failed = 4194304
+    # Laplace pressure: the sag transition
+    floods = 8388608
 
 
 _MESSAGES = {
@@ -117,6 +119,8 @@ _MESSAGES = {
     RESULTS.eq_too_many_roots: "more equilibria than max_roots slots",
     RESULTS.eq_shape_failed: "the shape could not be computed at a scan point (non-finite values)",
     RESULTS.eq_root_failed: "an equilibrium was bracketed but its shape could not be computed",
+    RESULTS.floods: "floods: the interface arc reaches the substrate (sag under pressure), the "
+    "liquid wets the gap down to it (P1, F: C; the doublet's lower gap: U)",
 }
 
 _NAMES = {v: k for k, v in vars(RESULTS).items() if not k.startswith("_")}
@@ -127,6 +131,7 @@ PRECEDENCE = (
     RESULTS.shape_saturated,
     RESULTS.shape_clearance,
     RESULTS.hairs_touch,
+    RESULTS.floods,
     RESULTS.eq_shape_failed,
     RESULTS.eq_root_failed,
     RESULTS.eq_too_many_roots,
@@ -259,6 +264,8 @@ def outcome(state, reason, interior_state):
     * a metastable minimum (reason in :data:`METASTABLE`): its own state;
     * ``depinned``: C (the interface slips off the tip and the liquid wets the hairs down to
       the substrate; this holds for a P1 minimum, for F and for U);
+    * ``floods`` (under pressure an arc reaches the substrate): U for the doublet (its lower
+      gap floods; ``interior_state`` P2), else C;
     * ``kkt_wrong_sign`` (s0 at a bound, energy decreasing into the interior): the scene's
       interior state ``interior_state`` (P1, P1+, P1- or P2);
     * anything else (unstable, touching, not converged): ``STATES.none`` (not decided).
@@ -274,6 +281,14 @@ def outcome(state, reason, interior_state):
         jnp.where(
             reason == RESULTS.depinned,
             STATES.C,
-            jnp.where(reason == RESULTS.kkt_wrong_sign, interior_state, STATES.none),
+            jnp.where(
+                reason == RESULTS.kkt_wrong_sign,
+                interior_state,
+                jnp.where(
+                    reason == RESULTS.floods,
+                    jnp.where(interior_state == STATES.P2, STATES.U, STATES.C),
+                    STATES.none,
+                ),
+            ),
         ),
     ).astype(jnp.int32)

@@ -59,6 +59,7 @@ from jaxhair.verdicts import analytic_verdict_grid
 __all__ = [
     "DEFAULT_STARTS",
     "DEPINNED",
+    "FLOODS",
     "HAIRS_TOUCH",
     "INTERIOR",
     "INTERIOR_STATES",
@@ -113,13 +114,14 @@ DEPINNED = RESULTS.depinned
 UNSTABLE = RESULTS.unstable
 KKT_WRONG_SIGN = RESULTS.kkt_wrong_sign
 HAIRS_TOUCH = RESULTS.hairs_touch
+FLOODS = RESULTS.floods
 NOT_CONVERGED = RESULTS.not_converged
 REASONS = {
     INTERIOR: "converged interior minimum: Hessian positive definite on the free variables, "
     "tip pinned",
     **{
         c: results.message(c)
-        for c in (UPPER_BOUND, LOWER_BOUND, DEPINNED, UNSTABLE, KKT_WRONG_SIGN, HAIRS_TOUCH)
+        for c in (UPPER_BOUND, LOWER_BOUND, DEPINNED, UNSTABLE, KKT_WRONG_SIGN, HAIRS_TOUCH, FLOODS)
     },
     NOT_CONVERGED: results.message(NOT_CONVERGED),
 }
@@ -285,6 +287,7 @@ def _classify_one(scene, mesh, end_tol, p, y, failure, energy, iterations):
     pin_bad = jnp.where(at_end, ~pin_ok, ~ob.pinned)
     flags = results.combine(
         jnp.where(touching, RESULTS.hairs_touch, 0),
+        jnp.where(ob.floods, RESULTS.floods, 0),
         jnp.where(first_order | touching, 0, RESULTS.not_converged),
         jnp.where(at_end & ~(st.kkt_multiplier > 0), RESULTS.kkt_wrong_sign, 0),
         jnp.where(~hess_ok, RESULTS.unstable, 0),

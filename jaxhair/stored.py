@@ -19,10 +19,30 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxhair import analytic, discrete, fast_equilibria, minimise, programs, stability, suspended
+from jaxhair import (
+    analytic,
+    chain,
+    discrete,
+    fast_equilibria,
+    laplace,
+    minimise,
+    programs,
+    stability,
+    suspended,
+)
 from jaxhair.params import HairParams, Scene
 
-__all__ = ["discrete_point", "equilibria", "f_state", "prepare_discrete_point", "profile"]
+__all__ = [
+    "chain_edges",
+    "discrete_point",
+    "equilibria",
+    "f_lines",
+    "f_state",
+    "pressure_critical_point",
+    "prepare_discrete_point",
+    "profile",
+    "u_state",
+]
 
 _FIELDS = ("theta", "w", "D", "omega", "a_over_dy")
 
@@ -165,3 +185,54 @@ def profile(scene: Scene, params: HairParams, mesh: discrete.Mesh, y):
 
     args = (*_leaves(params, with_pressure), jnp.asarray(y, float))
     return _host(programs.run_stored(f"stored.profile/{scene!r}/{mesh!r}", program, *args))
+
+
+def chain_edges(spec: chain.ChainSpec, params: HairParams, s0):
+    """:func:`jaxhair.chain.edges_at_contact` (1-D batch of ``params`` leaves and ``s0``) as a
+    stored program, with numpy results ``(theta, lam_0, lam_pi, pin_margin, grad_norm)``."""
+    with_p = spec.pressure
+    leaves = (*_leaves(params, with_p), jnp.asarray(s0, float))
+
+    def program(*leaves):
+        return chain.edges_at_contact(spec, _params(leaves[:-1], with_p), leaves[-1])
+
+    return _host(programs.run_stored(f"stored.chain_edges/{spec!r}", program, *leaves))
+
+
+def pressure_critical_point(P, D, omega=0.0, **options) -> chain.CriticalPoint:
+    """:func:`jaxhair.chain.pressure_critical_point` with its batched solves as one stored
+    program (:func:`chain_edges`); the same numbers."""
+    return chain.pressure_critical_point(P, D, omega, edges=chain_edges, **options)
+
+
+def f_lines(w, P, D, omega=0.0):
+    """The exact F lines under pressure on a 1-D grid of ``w`` (one stored program per grid
+    size): ``{"depinning_theta": F -> P by tip depinning [rad] (jaxhair.laplace.depinning_theta),
+    "floods": the F arc reaches the substrate (jaxhair.laplace.f_floods)}``, numpy arrays."""
+    w = jnp.asarray(w, float)
+    args = (w, *(jnp.asarray(v, float) for v in (P, D, omega)))
+
+    def program(w, P, D, om):
+        return {
+            "depinning_theta": laplace.depinning_theta(w, P, D, om),
+            "floods": laplace.f_floods(w, P, D, om),
+        }
+
+    return _host(programs.run_stored("stored.f_lines", program, *args))
+
+
+def u_state(params: HairParams, n_segments: int):
+    """:func:`jaxhair.chain.u_stability` of the unzipped doublet under pressure (one point,
+    ``u_spec(n_segments, pressure=True)``, wavenumbers 0 and pi) as a stored program. Returns
+    ``(Stability, psi_tip, energy per hair)`` with numpy fields."""
+    spec = chain.u_spec(n_segments, pressure=True)
+
+    def program(*leaves):
+        p = _params(leaves, True)
+        pol, st = chain.u_stability(spec, p, jnp.asarray([0.0, jnp.pi]))
+        psi_tip = chain.geometry(pol.x, spec, p)[0].psi[-1]
+        return st._asdict(), psi_tip, 0.5 * chain.energy(pol.x, spec, p)
+
+    key = f"stored.u_state/{n_segments}"
+    st, psi_tip, energy = _host(programs.run_stored(key, program, *_leaves(params, True)))
+    return chain.Stability(**st), psi_tip, energy

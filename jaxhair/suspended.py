@@ -70,10 +70,12 @@ class FState(NamedTuple):
         kkt_multiplier: derivative of the energy into s0 < 1 [gamma L per L]; <= 0: the contact
             line slides down the face the tip leans away from (F -> P1, or -> C).
         pinned: Gibbs test at the tip with the arc's angle.
-        metastable: converged, kkt > 0, min_eigenvalue > 0, pinned and not ``touching``.
+        metastable: converged, kkt > 0, min_eigenvalue > 0, pinned, not ``touching`` and not
+            ``floods``.
         reason: :data:`jaxhair.stability.REASONS` code (UPPER_BOUND when metastable;
             HAIRS_TOUCH where the arc would cross the hair: a tip bent past 90 deg - beta, whose
-            arc arrives from the hair's dry side, so 90 deg + beta + psi_tip >= 180 deg).
+            arc arrives from the hair's dry side, so 90 deg + beta + psi_tip >= 180 deg; FLOODS
+            where the arc between the tips reaches the substrate: the sag transition, F -> C).
     """
 
     y: jax.Array
@@ -119,15 +121,19 @@ def f_state(scene: Scene, params: HairParams, mesh: discrete.Mesh, y0=None) -> F
         ob.touching,
         stability.HAIRS_TOUCH,
         jnp.where(
-            ~converged,
-            stability.NOT_CONVERGED,
+            ob.floods,
+            stability.FLOODS,
             jnp.where(
-                ~kkt_ok,
-                stability.KKT_WRONG_SIGN,
+                ~converged,
+                stability.NOT_CONVERGED,
                 jnp.where(
-                    ~hess_ok,
-                    stability.UNSTABLE,
-                    jnp.where(~ob.pinned, stability.DEPINNED, stability.UPPER_BOUND),
+                    ~kkt_ok,
+                    stability.KKT_WRONG_SIGN,
+                    jnp.where(
+                        ~hess_ok,
+                        stability.UNSTABLE,
+                        jnp.where(~ob.pinned, stability.DEPINNED, stability.UPPER_BOUND),
+                    ),
                 ),
             ),
         ),

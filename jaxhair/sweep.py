@@ -121,10 +121,11 @@ def _with_f_state(scene, mesh, p, cl):
     and beyond Euler's w_B buckles them): its column of ``cl`` is replaced by the discrete F state
     itself (:func:`jaxhair.suspended.f_state`, Newton on the lower curvatures at s0 = 1 with the
     same number of segments), in the classification's terms. F counts as found (state F) where
-    it converged, does not buckle and no arc crosses a hair; its KKT multiplier, pinning and
-    reason are the F state's."""
+    it converged, does not buckle, no arc crosses a hair and none reaches the substrate; its KKT
+    multiplier, pinning and reason are the F state's (FLOODS: outcome C, the sag transition)."""
     f = jax.tree.map(np.asarray, _f_states(scene, mesh.n_lower + mesh.n_upper, p))
     found = f.converged & (f.min_eigenvalue > 0) & (f.reason != stability.HAIRS_TOUCH)
+    found &= f.reason != stability.FLOODS
     interior = results.interior_state(scene.state, scene.tilted, np.asarray(root_angle(scene, p)))
     f_col = stability.Classification(
         state=np.where(found, stability.STATE_F, stability.STATE_NONE).astype(np.int32),

@@ -103,3 +103,63 @@ def core_rows(scene, rows):
     padded = np.concatenate([rows, np.repeat(rows[:1], CORE_BATCH - n, axis=0)])
     values, d_ds0 = _core_rows_jit(scene, jnp.asarray(padded))
     return np.asarray(values)[:n], np.asarray(d_ds0)[:n]
+
+
+def liquid_interface_energy(hairs, gaps, D, P, n_arc=20001):
+    """Independent reference for the interface energy of a periodic row of hairs under a Laplace
+    pressure P: ``sum(arc lengths) - P x (liquid area per period)``, the area from the shoelace
+    formula of an explicit polygon (numpy only, nothing from jaxhair.pressure).
+
+    ``hairs``: per hair of the period, node positions ``(x, z)`` relative to its root (root
+    first); ``gaps``: per gap j (between hair j and j + 1, the last reaching hair 0 shifted by
+    the period), ``(node_a, node_b)`` of its contacts on hair j and hair j + 1, or ``None`` for
+    a flooded gap (liquid down to the substrate). Hair j stands at ``j D``. Each arc is the minor
+    arc of radius 1/|P| through its ends, bulging to the right of the chord from its start to its
+    end for P > 0 (into the gas), sampled at ``n_arc`` points (polygon area error ~ 1e-10 here).
+    The polygon runs along the liquid's lower boundary from the tip of hair 0 to the tip of hair
+    0 of the next period and closes 10 L above; that constant cancels in energy differences.
+    """
+    m = len(hairs)
+
+    def hair(j):
+        x, z = hairs[j % m]
+        return np.asarray(x, float) + D * j, np.asarray(z, float)
+
+    px, pz, arcs = [], [], 0.0
+    for j, gap in enumerate(gaps):
+        (xl, zl), (xr, zr) = hair(j), hair(j + 1)
+        if gap is None:  # flooded: down hair j to its root, along z = 0, up hair j + 1
+            px += [*xl[::-1], *xr]
+            pz += [*zl[::-1], *zr]
+            continue
+        a, b = gap
+        start, end = np.array([xl[a], zl[a]]), np.array([xr[b], zr[b]])
+        chord = end - start
+        c = np.hypot(*chord)
+        px += list(xl[a:][::-1])
+        pz += list(zl[a:][::-1])
+        if P == 0.0:
+            arc = np.linspace(0.0, 1.0, n_arc)[:, None] * chord + start
+            arcs += c
+        else:
+            r = 1.0 / abs(P)
+            u = chord / c
+            left = np.array([-u[1], u[0]])
+            # centre on the side away from the bulge: left of the chord for P > 0
+            centre = 0.5 * (start + end) + np.sign(P) * np.sqrt(r * r - 0.25 * c * c) * left
+            a0 = np.arctan2(*(start - centre)[::-1])
+            da = np.arctan2(*(end - centre)[::-1]) - a0
+            da = (da + np.pi) % (2.0 * np.pi) - np.pi  # the minor arc
+            t = a0 + da * np.linspace(0.0, 1.0, n_arc)
+            arc = centre + r * np.stack([np.cos(t), np.sin(t)], 1)
+            arcs += r * abs(da)
+        px += list(arc[1:-1, 0])
+        pz += list(arc[1:-1, 1])
+        px += list(xr[b:])
+        pz += list(zr[b:])
+    top = 10.0
+    px += [px[-1], px[0]]
+    pz += [top, top]
+    x, z = np.asarray(px), np.asarray(pz)
+    area = 0.5 * abs(np.sum(x * np.roll(z, -1) - np.roll(x, -1) * z))
+    return arcs - P * area

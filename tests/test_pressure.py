@@ -222,8 +222,9 @@ def test_validation():
         with pytest.raises(ValueError, match=r"pressure = .* outside the allowed range \(-1, 1\)"):
             make_params(2.0, 1.0, 2.0, pressure=bad)
     make_params(2.0, 1.0, 2.0, pressure=-0.99)
-    with pytest.raises(ValueError, match="P2"):
-        Scene(state="P2", pressure=True)
+    assert Scene(state="P2", pressure=True).pressure  # the doublet under pressure (issue 12)
+    with pytest.raises(ValueError, match="tilted"):
+        Scene(state="P2", pressure=True, tilted=True)
 
 
 # ---------------------------------------------------------------- the discrete F state
@@ -355,20 +356,32 @@ def test_cli_bad_pressure_exits_2_with_one_line(cmd, capsys):
 
 
 def test_cli_boundary_lines_under_pressure():
+    """The pressure block of `boundaries`: buckling w, the F -> P line (F -> C at 90 + beta
+    below w_B), the critical point at this pressure (the stored program's answer equals
+    jaxhair.chain.pressure_critical_point; its w below the zero-pressure 1/sqrt(2), its theta
+    90 + beta for vertical hairs) and the sag transition (D = 2: P_sag = 1, the bound; buckled
+    tips sink onto the arc above w_B)."""
     import argparse
 
-    from jaxhair import cli
+    from jaxhair import chain, cli
 
-    args = argparse.Namespace(pressure=0.1, D=2.0, omega=0.0, w_max=3.0)
+    args = argparse.Namespace(pressure=0.1, D=2.0, omega=0.0, w_max=3.0, state="P1", three_d=False)
     out = {"critical_point": {"theta_deg": 90.0, "w": 0.7}, "curves": {}}
     cli._pressure_lines(args, out)
     b = math.degrees(math.asin(0.1))
     assert abs(out["buckling_w"] - float(laplace.buckling_w(0.1, 2.0))) < 1e-14
-    assert abs(out["critical_point"]["theta_deg"] - (90.0 + b)) < 1e-12
+    assert abs(out["critical_point"]["theta_deg"] - (90.0 + b)) < 1e-9
+    assert abs(out["critical_point"]["w"] - chain.pressure_critical_point(0.1, 2.0).w) < 1e-12
+    assert 0.69 < out["critical_point"]["w"] < 1.0 / math.sqrt(2.0)
     pts = np.array(out["curves"]["F->P (tip depinning)"])
     below = pts[:, 1] < out["buckling_w"]
     np.testing.assert_allclose(pts[below, 0], 90.0 + b, atol=1e-12)  # F -> C at 90 + beta
     assert np.all(np.diff(pts[~below, 0]) > 0)  # buckled tips depin at ever larger theta
+    sag = out["F->C (sag)"]
+    assert sag["sag_pressure_straight"] == pytest.approx(1.0)
+    assert sag["floods_from_w"] > out["buckling_w"]
+    assert bool(laplace.f_floods(sag["floods_from_w"] * 1.001, 0.1, 2.0))
+    assert not bool(laplace.f_floods(sag["floods_from_w"] * 0.999, 0.1, 2.0))
 
 
 def test_cli_point_state_F_under_pressure(capsys):
