@@ -928,19 +928,21 @@ def u_stability(spec: ChainSpec, params: HairParams, k, n_iter: int = 12):
 
 
 # one program instead of eager dispatch of its root scan (seconds per call on the host)
-_depinning_theta = jax.jit(laplace.depinning_theta)
+_psi_tip = jax.jit(laplace.psi_tip)
 
 
 class CriticalPoint(NamedTuple):
     """The critical point of P1 under a Laplace pressure (:func:`pressure_critical_point`).
 
     Attributes:
-        theta: its Young angle [rad]: on the F -> P depinning line at ``w``,
-            ``pi/2 + beta + psi_tip(w)`` (:func:`jaxhair.laplace.depinning_theta`), which the
-            discrete equilibrium angle at s0 -> 1 approaches. For tilted hairs under pressure
-            the F hair is bent (psi_tip > Omega), so this lies above the paper's
-            ``pi/2 + beta + Omega`` (:func:`jaxhair.laplace.critical_theta`; 0.26 deg at
-            P = 0.1, D = 2, Omega = 5 deg); the two agree for Omega = 0 (below w_B) or P = 0.
+        theta: its Young angle [rad]: where the F tip depins on the face the P1 contact
+            reaches (hair n+1's left face) at ``w``, ``pi/2 + beta + psi_tip(w)`` with the
+            exact, signed F tip angle (:func:`jaxhair.laplace.psi_tip`), which the discrete
+            equilibrium angle at s0 -> 1 approaches. For tilted hairs under pressure the F hair
+            is bent (|psi_tip| > |Omega|), so this lies above the paper's
+            ``pi/2 + beta + Omega`` (:func:`jaxhair.laplace.critical_theta`) for Omega > 0
+            (0.26 deg at P = 0.1, D = 2, Omega = 5 deg) and below it for Omega < 0; the two
+            agree for Omega = 0 (below w_B) or P = 0.
         w: its flexibility, extrapolated to s0 -> 1 (NaN if no bracket was found).
         w_eps: the w where the discrete fold sits at s0 = 1 - eps, one per ``eps``.
         theta_eps: the discrete equilibrium angle there [rad].
@@ -970,7 +972,7 @@ def pressure_critical_point(
     edges=None,
 ) -> CriticalPoint:
     """Critical point of P1 under pressure P (one point, host level): where the P1 -> F fold
-    leaves s0 = 1, the w with d theta_eq/d s0 (s0 -> 1) = 0, on the F -> P depinning line.
+    leaves s0 = 1, the w with d theta_eq/d s0 (s0 -> 1) = 0, where F depins on that face.
     The paper gives only its theta (90 deg + beta + Omega, exact for vertical hairs); its w
     comes from the discrete singlet (:func:`p1_spec` with
     pressure, N = n_lower + n_upper): for each ``eps`` the w where the periodic (k = 0)
@@ -1023,7 +1025,10 @@ def pressure_critical_point(
         w_c = w_eps[-1]
     ok = bool(found.all())
     w_c = float(w_c) if ok else math.nan
-    theta_c = float(_depinning_theta(w_c, float(P), float(D), float(omega)))
+    # the P1 contact reaches the tip on hair n+1's left face: Gibbs angle pi/2 + beta + psi_tip
+    # with psi_tip signed (laplace.depinning_theta takes |psi_tip|: the face leaned away from)
+    theta_c = 0.5 * math.pi + float(laplace.beta(float(P), float(D)))
+    theta_c += float(_psi_tip(w_c, float(P), float(D), float(omega)))
     return CriticalPoint(theta_c, w_c, w_eps, theta_eps, eps, ok)
 
 

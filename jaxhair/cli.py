@@ -90,7 +90,7 @@ def _pressure_lines(args, out):
     out["curves"]["F->P (tip depinning)"] = np.stack([th[ok], ws[ok]], 1).tolist()
     # the sag transition: the F arc reaches the substrate once the (buckled) tips sink below
     # its sag: the first w where it does (a log grid up to 100 w_max, then a fine grid in the
-    # bracket: ~2e-5 relative; None if it does not)
+    # bracket: ~2e-5 relative; 0 if F floods at every w, None if at none)
     wf = np.geomspace(1e-3, 100.0 * args.w_max, 1025)
     w_sag = None
     for _ in range(2):
@@ -98,6 +98,9 @@ def _pressure_lines(args, out):
         if not floods.any():
             break
         i = int(np.argmax(floods))
+        if i == 0:  # floods at every w: straight hairs already do (P above sag_pressure)
+            w_sag = 0.0
+            break
         w_sag = _num(wf[i])
         wf = np.linspace(wf[max(i - 1, 0)], wf[i], 1025)
     out["F->C (sag)"] = {
@@ -259,7 +262,8 @@ def _u_point(args, p, n_segments):
 
     st, psi_tip, energy = stored.u_state(p, n_segments)
     metastable = bool(st.stable)
-    depinned = bool(st.converged) and not float(st.pin_margin) > 0
+    # the bridging arc depinned, or sagging onto the substrate: the pair's tip gap floods too
+    collapses = bool(st.converged) and (not float(st.pin_margin) > 0 or bool(st.floods))
     return {
         "state": "U",
         "psi_tip_deg": _num(psi_tip / DEG),
@@ -268,7 +272,7 @@ def _u_point(args, p, n_segments):
         "pin_margin_deg": _num(st.pin_margin / DEG),
         "converged": bool(st.converged),
         "metastable": metastable,
-        "outcome": "U" if metastable else ("C" if depinned else "none"),
+        "outcome": "U" if metastable else ("C" if collapses else "none"),
         "reason": chain.verdict(st),
         "n_segments": n_segments,
     }

@@ -254,10 +254,11 @@ def f_collapse_theta(P, D):
 def critical_theta(P, D, omega=0.0):
     """Young angle of the critical point under pressure, ``pi/2 + beta + Omega`` [rad]
     (paper Sec. Laplace pressure). Exact for vertical hairs below w_B and at P = 0; for tilted
-    hairs under pressure the F hair is bent at the critical w (psi_tip > Omega) and the critical
-    point lies on the depinning line, ``depinning_theta(w_c)``, a little higher (0.26 deg at
-    P = 0.1, D = 2, Omega = 5 deg). The critical w is not predicted by the paper:
-    :func:`jaxhair.chain.pressure_critical_point` computes both."""
+    hairs under pressure the F hair is bent at the critical w (|psi_tip| > |Omega|) and the
+    critical point is at ``pi/2 + beta + psi_tip(w_c)`` (signed), a little higher for
+    Omega > 0 (0.26 deg at P = 0.1, D = 2, Omega = 5 deg), lower for Omega < 0. The critical w
+    is not predicted by the paper: :func:`jaxhair.chain.pressure_critical_point` computes
+    both."""
     return 0.5 * math.pi + beta(P, D) + jnp.asarray(omega)
 
 
@@ -289,8 +290,12 @@ def f_floods(w, P, D, omega=0.0):
 def sag_pressure(D, omega=0.0):
     """Pressure above which the arc between straight hairs at Omega reaches the substrate:
     ``sag = cos(Omega)`` gives ``P_sag = 8 cos(Omega) / (4 cos^2(Omega) + D^2)`` [gamma/L]
-    (8 / (4 + D^2) for vertical hairs, always inside the range |P| D / 2 <= 1; D = 2 reaches
-    it only at the bound P = 1, where the arc is a half circle). Exact for vertical hairs below
-    w_B (they stay straight); for tilted or buckled F hairs use :func:`f_floods`."""
+    (8 / (4 + D^2) for vertical hairs). A fitting (minor) arc sags by at most D/2 (at
+    P = 2/D), so this needs ``cos(Omega) <= D/2`` and then lies inside |P| D / 2 <= 1 (D = 2,
+    vertical: at the bound P = 1, where the arc is a half circle); for taller tips
+    (``cos(Omega) > D/2``) no arc reaches the substrate and the result is ``inf``. Exact for
+    vertical hairs below w_B (they stay straight); for tilted or buckled F hairs use
+    :func:`f_floods`."""
     c = jnp.cos(jnp.asarray(omega, float))
-    return 8.0 * c / (4.0 * c * c + jnp.asarray(D, float) ** 2)
+    D = jnp.asarray(D, float)
+    return jnp.where(c <= 0.5 * D, 8.0 * c / (4.0 * c * c + D**2), jnp.inf)

@@ -283,11 +283,15 @@ def _classify_one(scene, mesh, end_tol, p, y, failure, energy, iterations):
     pin_ok = ob.pinned | ~need_pin
     hess_ok = st.min_eigenvalue > 0
     # every finding as a flag; the reported reason is the most important one (results.PRECEDENCE:
-    # touching > not converged > KKT sign > unstable > depinned), else the bound it sits at
+    # touching > floods > not converged > KKT sign > unstable > depinned), else the bound it
+    # sits at. Under pressure a doublet at s0 = 0 always floods (its lower arc spans two roots
+    # and sags below them): U itself is judged by jaxhair.chain.u_stability
     pin_bad = jnp.where(at_end, ~pin_ok, ~ob.pinned)
     flags = results.combine(
         jnp.where(touching, RESULTS.hairs_touch, 0),
-        jnp.where(ob.floods, RESULTS.floods, 0),
+        # flooding decides only for a stationary point (an iterate that stopped anywhere
+        # with its arc below the substrate says nothing)
+        jnp.where(ob.floods & first_order & ~touching, RESULTS.floods, 0),
         jnp.where(first_order | touching, 0, RESULTS.not_converged),
         jnp.where(at_end & ~(st.kkt_multiplier > 0), RESULTS.kkt_wrong_sign, 0),
         jnp.where(~hess_ok, RESULTS.unstable, 0),

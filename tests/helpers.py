@@ -115,7 +115,8 @@ def liquid_interface_energy(hairs, gaps, D, P, n_arc=20001):
     the period), ``(node_a, node_b)`` of its contacts on hair j and hair j + 1, or ``None`` for
     a flooded gap (liquid down to the substrate). Hair j stands at ``j D``. Each arc is the minor
     arc of radius 1/|P| through its ends, bulging to the right of the chord from its start to its
-    end for P > 0 (into the gas), sampled at ``n_arc`` points (polygon area error ~ 1e-10 here).
+    end for P > 0 (into the gas), sampled at ``n_arc`` points (the inscribed polygon misses
+    R^2 (2 phi)^3 / (12 n_arc^2) of each arc's area, ~5e-10 for the tests' arcs).
     The polygon runs along the liquid's lower boundary from the tip of hair 0 to the tip of hair
     0 of the next period and closes 10 L above; that constant cancels in energy differences.
     """

@@ -65,7 +65,7 @@ def test_doublet_pressure_energy_is_the_chain_cell(P):
 def test_doublet_gibbs_test_is_the_chain_margin():
     """The discrete doublet's tip test (alpha = pi/2 + the tip arc's half angle) agrees with
     the chain's Gibbs margin at the tips of gap 0 (arc end tangents): theta - (alpha - psi_tip)
-    equals that margin, and the s0 arc floods exactly where the chain's does."""
+    equals that margin, and the s0 arc floods exactly where the chain's lower arc does."""
     rng = np.random.default_rng(4)
     for P in (0.25, -0.15):
         p = make_params(1.9, 1.5, D, 0.0, pressure=P)
@@ -76,23 +76,38 @@ def test_doublet_gibbs_test_is_the_chain_margin():
             assert abs(float(p.theta - (ob.alpha - ob.psi_tip)) - float(margin[0])) < 1e-13
             assert abs(float(margin[0]) - float(margin[1])) < 1e-13  # mirror symmetry
             floods = ch.gap_floods(_mirror_cell(y), SPEC2, p)
-            assert bool(ob.floods) == bool(floods[1]) and not bool(floods[0])
+            assert bool(ob.floods) == bool(floods[1])
+
+
+def _lowest_on_circle(xa, za, xb, zb, P, n=200001):
+    """Independent reference: the lowest of ``n`` points of the minor arc of radius 1/|P|
+    through both ends, its centre on the chord's perpendicular bisector on the side away from
+    the bulge (the bulge to the right of a -> b for P > 0), numpy only."""
+    R = 1.0 / abs(P)
+    c = math.hypot(xb - xa, zb - za)
+    h = math.sqrt(R * R - 0.25 * c * c)
+    left = np.array([-(zb - za), xb - xa]) / c
+    centre = np.array([0.5 * (xa + xb), 0.5 * (za + zb)]) + math.copysign(h, P) * left
+    t0 = math.atan2(za - centre[1], xa - centre[0])
+    dt = (math.atan2(zb - centre[1], xb - centre[0]) - t0 + math.pi) % (2 * math.pi) - math.pi
+    return float(np.min(centre[1] + R * np.sin(t0 + dt * np.linspace(0.0, 1.0, n))))
 
 
 def test_arc_lowest_point_against_dense_samples():
     """pressure.arc_lowest_z (the circle's bottom if on the arc, else the lower end) against
-    the minimum over 200001 points of pressure.arc_points, on random arcs of both signs of P:
-    agreement to the sampling resolution, and min(za, zb) at P = 0."""
+    the lowest of 200001 points of the circle built independently (above), on random arcs of
+    both signs of P: agreement to the sampling resolution (< 1e-9), and min(za, zb) at P = 0."""
     rng = np.random.default_rng(9)
-    worst = 0.0
+    worst, n = 0.0, 0
     for _ in range(60):
         xa, za, xb, zb = rng.uniform(-1.0, 1.0, 4)
         P = rng.uniform(-1.4, 1.4)
         if abs(P) * math.hypot(xb - xa, zb - za) / 2 >= 0.99:
             continue
-        _, az = pressure.arc_points(xa, za, xb, zb, P, 200001)
-        worst = max(worst, abs(float(pressure.arc_lowest_z(xa, za, xb, zb, P)) - float(az.min())))
-    assert worst < 1e-9
+        got = float(pressure.arc_lowest_z(xa, za, xb, zb, P))
+        worst = max(worst, abs(got - _lowest_on_circle(xa, za, xb, zb, P)))
+        n += 1
+    assert n > 30 and worst < 1e-9
     assert float(pressure.arc_lowest_z(0.0, 1.0, 2.0, 0.5, 0.0)) == 0.5
 
 
@@ -108,10 +123,16 @@ def _f_reasons(n, theta, w, D, P):
 def test_F_sag_transition():
     """F floods (reason FLOODS, outcome C) where its arc reaches the substrate: for straight
     vertical hairs exactly above P_sag = 8 / (4 + D^2) (D = 3: 0.6154, just above and below the
-    line, w below w_B); laplace.f_floods says the same; and buckled hairs (tips sinking) flood
-    above a w where laplace.f_floods starts (discrete and exact agree 0.01 away from it)."""
+    line, w below w_B; the closed form checked against the arc's sag); laplace.f_floods says the
+    same; and buckled hairs (tips sinking) flood above a w where laplace.f_floods starts
+    (discrete and exact agree 0.01 away from it)."""
     p_sag = float(laplace.sag_pressure(3.0))
-    assert abs(p_sag - 8.0 / 13.0) < 1e-15
+    # the closed form against the sag of the arc itself (f_sag: R (1 - cos beta)): the arc at
+    # P_sag sags by exactly the tip height, cos(Omega); tips taller than D/2: never (inf)
+    for D_, om in ((3.0, 0.0), (3.0, 0.3), (2.5, 0.0)):
+        sag = float(laplace.f_sag(laplace.sag_pressure(D_, om), D_))
+        assert abs(sag - math.cos(om)) < 1e-14
+    assert math.isinf(float(laplace.sag_pressure(1.0)))
     assert int(results.outcome(STATES.F, RESULTS.floods, STATES.P1)) == STATES.C
     # buckled: the tips sink below the sag. Mostly the tip turns past 90 deg - beta first (its
     # arc would wrap onto the dry side: hairs_touch); near P_sag flooding comes first, in a
@@ -155,7 +176,7 @@ def test_U_under_pressure_reduces_to_the_paper_U_to_C_line():
     """U from the chain (u_stability): at P = 0 its Gibbs margin gives theta_U->C = theta -
     margin, the exact zero-pressure line of jaxhair.boundaries (O(h^2): N = 16 and 32, error
     ratio ~4); under pressure it is a converged, stable, pinned state whose margin moves
-    continuously with P."""
+    smoothly with P (linearly at small P)."""
     w = jnp.asarray([1.0, 2.0])
     theta = 80.0 * DEG
     exact = np.asarray(boundaries.unzip_collapse_curve(Scene("P2"), w).theta)
@@ -169,13 +190,17 @@ def test_U_under_pressure_reduces_to_the_paper_U_to_C_line():
     ratio = err[0] / err[1]
     # N = 32: 2.2e-5 and 2.1e-4 rad (w = 1, 2)
     assert np.all(np.abs(err[1]) < 5e-4) and np.all((3.5 < ratio) & (ratio < 4.5)), err
-    margins = []
-    for P in (1e-6, 0.1):
+    # under pressure: converged, stable, pinned, not flooded; the margin responds linearly
+    # at small P (continuous and differentiable through P = 0): m(0.02) - m(0) = 2 (m(0.01) -
+    # m(0)) to 2% (the quadratic term)
+    margins = {}
+    for P in (0.0, 0.01, 0.02, 0.1):
         prm = HairParams(theta + 0 * w, w, D + 0 * w, 0 * w, 0 * w, P + 0 * w)
         _, st = ch.u_stability(ch.u_spec(16, pressure=True), prm, k)
         assert np.all(np.asarray(st.stable)) and not np.any(np.asarray(st.floods))
-        margins.append(np.asarray(st.pin_margin))
-    assert np.all(np.abs(margins[0] - (theta - exact)) < 1e-3)  # P -> 0 continuous (N = 16)
+        margins[P] = np.asarray(st.pin_margin)
+    d1, d2 = margins[0.01] - margins[0.0], margins[0.02] - margins[0.0]
+    assert np.all(np.abs(d1) > 1e-4) and np.all(np.abs(d2 / d1 - 2.0) < 0.04), (d1, d2)
 
 
 def test_cli_point_P2_under_pressure(capsys):
