@@ -948,6 +948,10 @@ class CriticalPoint(NamedTuple):
         theta_eps: the discrete equilibrium angle there [rad].
         eps: the distances 1 - s0 used.
         found: a sign change of the k = 0 eigenvalue was bracketed for every eps.
+        pinned: the F tip is also pinned on its other face (hair n's right face, where the
+            interface leaves the tip: ``pi/2 + beta - psi_tip <= theta``), as a critical
+            point needs (as :func:`jaxhair.boundaries.critical_point`): False for Omega < 0
+            (P1-), whose tip leans away from the interface and depins there first.
     """
 
     theta: float
@@ -956,6 +960,7 @@ class CriticalPoint(NamedTuple):
     theta_eps: np.ndarray
     eps: np.ndarray
     found: bool
+    pinned: bool
 
 
 def pressure_critical_point(
@@ -1027,9 +1032,12 @@ def pressure_critical_point(
     w_c = float(w_c) if ok else math.nan
     # the P1 contact reaches the tip on hair n+1's left face: Gibbs angle pi/2 + beta + psi_tip
     # with psi_tip signed (laplace.depinning_theta takes |psi_tip|: the face leaned away from)
-    theta_c = 0.5 * math.pi + float(laplace.beta(float(P), float(D)))
-    theta_c += float(_psi_tip(w_c, float(P), float(D), float(omega)))
-    return CriticalPoint(theta_c, w_c, w_eps, theta_eps, eps, ok)
+    psi_c = float(_psi_tip(w_c, float(P), float(D), float(omega)))
+    beta = float(laplace.beta(float(P), float(D)))
+    theta_c = 0.5 * math.pi + beta + psi_c
+    # Gibbs on the other face (the interface leaves hair n's tip there): marginal for Omega = 0
+    pinned = ok and 0.5 * math.pi + beta - psi_c <= theta_c + 1e-9
+    return CriticalPoint(theta_c, w_c, w_eps, theta_eps, eps, ok, pinned)
 
 
 def _young(spec: ChainSpec, theta_shape, params):

@@ -110,12 +110,20 @@ def _pressure_lines(args, out):
     crit = "the critical point is the zero-pressure one"
     if out.get("critical_point") and args.state == "P1" and not args.three_d:
         cp = stored.pressure_critical_point(P, D, om)
+        ok = cp.found and cp.pinned
         out["critical_point"] = {
-            "theta_deg": _num(cp.theta / DEG),
-            "w": _num(cp.w),
+            "theta_deg": _num(cp.theta / DEG) if ok else None,
+            "w": _num(cp.w) if ok else None,
             "source": "discrete singlet under pressure (jaxhair.chain.pressure_critical_point, "
             "N = 32, extrapolated to s0 -> 1)",
         }
+        if not ok:
+            out["critical_point"]["reason"] = (
+                "no critical point: the F tip is depinned on the face the interface leaves "
+                "(Omega < 0)"
+                if cp.found
+                else "the fold was not bracketed at s0 -> 1"
+            )
         crit = "the critical point is computed at this pressure"
     elif out.get("critical_point"):
         theta_c = float(laplace.critical_theta(P, D, om)) / DEG

@@ -250,10 +250,13 @@ def test_critical_point_under_pressure():
     # linear extrapolation from the two smallest eps meets theta to 1e-5 rad (N = 16)
     assert np.all(np.diff(np.abs(cp.theta_eps - cp.theta)) < 0)
     assert abs(2.0 * cp.theta_eps[2] - cp.theta_eps[1] - cp.theta) < 1e-5
-    # Omega < 0 (P1-): the tip leans away from the contact, the critical theta lies below the
-    # paper's; the discrete equilibrium angle approaches it from below
+    # Omega < 0 (P1-): the tip leans away from the contact, the fold meets s0 = 1 below the
+    # paper's theta; the discrete equilibrium angle approaches it from below
     cm = ch.pressure_critical_point(0.1, D, -5 * DEG, n_lower=8, n_upper=8)
     assert cm.found and cm.theta < float(laplace.critical_theta(0.1, D, -5 * DEG)) - 0.2 * DEG
+    # ... but that tip is depinned on its other face there, so P1- has no critical point
+    # (as boundaries.critical_point at P = 0); vertical and forward-tilted hairs have one
+    assert not cm.pinned and cp.pinned
     assert np.all(np.diff(cm.theta_eps) > 0) and np.all(cm.theta_eps < cm.theta)
     assert abs(2.0 * cm.theta_eps[2] - cm.theta_eps[1] - cm.theta) < 1e-5
     spec = ch.p1_spec(8, 8, pressure=True)
