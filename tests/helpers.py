@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import jax
 import numpy as np
 
@@ -105,6 +107,22 @@ def core_rows(scene, rows):
     return np.asarray(values)[:n], np.asarray(d_ds0)[:n]
 
 
+def minor_arc(xa, za, xb, zb, P, n):
+    """Independent reference geometry (numpy only, nothing from jaxhair.pressure): the minor
+    arc of radius 1/|P| from (xa, za) to (xb, zb), bulging to the right of the directed chord
+    for P > 0 (its centre on the chord's perpendicular bisector, on the other side), sampled at
+    ``n`` points. Returns ``(x, z, length, (cx, cz))``."""
+    R = 1.0 / abs(P)
+    c = math.hypot(xb - xa, zb - za)
+    h = math.sqrt(R * R - 0.25 * c * c)
+    left = np.array([-(zb - za), xb - xa]) / c
+    cx, cz = np.array([0.5 * (xa + xb), 0.5 * (za + zb)]) + math.copysign(h, P) * left
+    t0 = math.atan2(za - cz, xa - cx)
+    dt = (math.atan2(zb - cz, xb - cx) - t0 + math.pi) % (2.0 * math.pi) - math.pi
+    t = t0 + dt * np.linspace(0.0, 1.0, n)
+    return cx + R * np.cos(t), cz + R * np.sin(t), R * abs(dt), (cx, cz)
+
+
 def liquid_interface_energy(hairs, gaps, D, P, n_arc=20001):
     """Independent reference for the interface energy of a periodic row of hairs under a Laplace
     pressure P: ``sum(arc lengths) - P x (liquid area per period)``, the area from the shoelace
@@ -143,17 +161,9 @@ def liquid_interface_energy(hairs, gaps, D, P, n_arc=20001):
             arc = np.linspace(0.0, 1.0, n_arc)[:, None] * chord + start
             arcs += c
         else:
-            r = 1.0 / abs(P)
-            u = chord / c
-            left = np.array([-u[1], u[0]])
-            # centre on the side away from the bulge: left of the chord for P > 0
-            centre = 0.5 * (start + end) + np.sign(P) * np.sqrt(r * r - 0.25 * c * c) * left
-            a0 = np.arctan2(*(start - centre)[::-1])
-            da = np.arctan2(*(end - centre)[::-1]) - a0
-            da = (da + np.pi) % (2.0 * np.pi) - np.pi  # the minor arc
-            t = a0 + da * np.linspace(0.0, 1.0, n_arc)
-            arc = centre + r * np.stack([np.cos(t), np.sin(t)], 1)
-            arcs += r * abs(da)
+            ax, az, length, _ = minor_arc(*start, *end, P, n_arc)
+            arc = np.stack([ax, az], 1)
+            arcs += length
         px += list(arc[1:-1, 0])
         pz += list(arc[1:-1, 1])
         px += list(xr[b:])

@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import assert_loop_vmap_jit_agree, observed_order
+from helpers import assert_loop_vmap_jit_agree, minor_arc, observed_order
 from scipy import optimize
 
 from jaxhair import discrete, laplace, pressure, stability, suspended
@@ -63,10 +63,7 @@ def test_arc_geometry_against_circle():
     x, z = (np.asarray(v) for v in pressure.arc_points(xa, za, xb, zb, P, n=17))
     assert abs(x[0] - xa) + abs(z[0] - za) + abs(x[-1] - xb) + abs(z[-1] - zb) < 1e-14
     # centre on the LEFT of the directed chord (the arc bulges right, into the gas)
-    c = math.hypot(xb - xa, zb - za)
-    mx, mz = (xa + xb) / 2, (za + zb) / 2
-    h = math.sqrt(1 / P**2 - c * c / 4)
-    cx, cz = mx - h * (zb - za) / c, mz + h * (xb - xa) / c
+    _, _, _, (cx, cz) = minor_arc(xa, za, xb, zb, P, 2)
     np.testing.assert_allclose(np.hypot(x - cx, z - cz), 1 / P, rtol=1e-13)
 
 
@@ -76,15 +73,8 @@ def _dry_side_reference(hair_x, hair_z, k, D, P, n=4001):
     away from the two ends, below the substrate or on the dry side of hair n+1 (right of
     D + x(z)) or of hair n (left of x(z))."""
     xa, za, xb, zb = float(hair_x[-1]), float(hair_z[-1]), D + float(hair_x[k]), float(hair_z[k])
-    R = 1.0 / P
-    mx, mz, c = 0.5 * (xa + xb), 0.5 * (za + zb), math.hypot(xb - xa, zb - za)
-    h = math.sqrt(R * R - 0.25 * c * c)
-    # the centre lies on the gas side opposite the bulge: left of a -> b for P > 0
-    cx, cz = mx - h * (zb - za) / c, mz + h * (xb - xa) / c
-    t0, t1 = math.atan2(za - cz, xa - cx), math.atan2(zb - cz, xb - cx)
-    dt = (t1 - t0 + math.pi) % (2.0 * math.pi) - math.pi  # the minor arc
-    t = np.linspace(t0, t0 + dt, n)[5:-5]
-    px, pz = cx + R * np.cos(t), cz + R * np.sin(t)
+    px, pz, _, _ = minor_arc(xa, za, xb, zb, P, n)  # centre from the perpendicular bisector
+    px, pz = px[5:-5], pz[5:-5]
     inside = (pz >= 0.0) & (pz <= 1.0)
     x_hair = np.interp(pz, np.asarray(hair_z), np.asarray(hair_x))
     dry = inside & ((px > D + x_hair) | (px < x_hair))

@@ -19,6 +19,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import minor_arc
 
 from jaxhair import boundaries, laplace, pressure, results, stability, suspended
 from jaxhair import chain as ch
@@ -79,24 +80,11 @@ def test_doublet_gibbs_test_is_the_chain_margin():
             assert bool(ob.floods) == bool(floods[1])
 
 
-def _lowest_on_circle(xa, za, xb, zb, P, n=200001):
-    """Independent reference: the lowest of ``n`` points of the minor arc of radius 1/|P|
-    through both ends, its centre on the chord's perpendicular bisector on the side away from
-    the bulge (the bulge to the right of a -> b for P > 0), numpy only."""
-    R = 1.0 / abs(P)
-    c = math.hypot(xb - xa, zb - za)
-    h = math.sqrt(R * R - 0.25 * c * c)
-    left = np.array([-(zb - za), xb - xa]) / c
-    centre = np.array([0.5 * (xa + xb), 0.5 * (za + zb)]) + math.copysign(h, P) * left
-    t0 = math.atan2(za - centre[1], xa - centre[0])
-    dt = (math.atan2(zb - centre[1], xb - centre[0]) - t0 + math.pi) % (2 * math.pi) - math.pi
-    return float(np.min(centre[1] + R * np.sin(t0 + dt * np.linspace(0.0, 1.0, n))))
-
-
 def test_arc_lowest_point_against_dense_samples():
     """pressure.arc_lowest_z (the circle's bottom if on the arc, else the lower end) against
-    the lowest of 200001 points of the circle built independently (above), on random arcs of
-    both signs of P: agreement to the sampling resolution (< 1e-9), and min(za, zb) at P = 0."""
+    the lowest of 200001 points of the circle built independently (helpers.minor_arc), on
+    random arcs of both signs of P: agreement to the sampling resolution (< 1e-9), and
+    min(za, zb) at P = 0."""
     rng = np.random.default_rng(9)
     worst, n = 0.0, 0
     for _ in range(60):
@@ -105,7 +93,7 @@ def test_arc_lowest_point_against_dense_samples():
         if abs(P) * math.hypot(xb - xa, zb - za) / 2 >= 0.99:
             continue
         got = float(pressure.arc_lowest_z(xa, za, xb, zb, P))
-        worst = max(worst, abs(got - _lowest_on_circle(xa, za, xb, zb, P)))
+        worst = max(worst, abs(got - float(minor_arc(xa, za, xb, zb, P, 200001)[1].min())))
         n += 1
     assert n > 30 and worst < 1e-9
     assert float(pressure.arc_lowest_z(0.0, 1.0, 2.0, 0.5, 0.0)) == 0.5
