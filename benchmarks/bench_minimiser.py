@@ -15,7 +15,11 @@ library). Sections:
 Usage:  python benchmarks/bench_minimiser.py [--quick] [--out DIR]
 ``--quick`` runs 512 points, skips the jaxopt baseline (~100 s of compilation) and section 3
 (under 3 minutes); its last line is ``speedup_vs_scipy: X``, X the per-point time ratio
-scipy / jaxhair measured in that run. Only the full run writes ``results.json``.
+scipy / jaxhair measured in that run. Both sides run with synchronous CPU dispatch (jaxhair's
+process setting; ``--async-dispatch`` for JAX's default) and the line before it prints the
+load and the per-evaluation costs of both sides. The Newton solver (jaxhair.newton) is timed
+beside the L-BFGS one on the same points, starts and tolerance. Only the full run writes
+``results.json``.
 """
 
 from __future__ import annotations
@@ -32,7 +36,15 @@ import time
 import jax
 
 jax.config.update("jax_enable_x64", True)
-if "--sync-dispatch" in sys.argv:  # read when the CPU client starts: must precede any JAX work
+# Both sides run with jaxhair's process settings (jaxhair.runtime.configure: synchronous CPU
+# dispatch, as the command line and the tests use). With JAX's default asynchronous dispatch
+# every one of the baseline's ~22 evaluations per point is a hand-off to XLA's dispatch thread
+# and back: measured 92 us per jitted call against 22 us synchronous on a quiet machine, and
+# the hand-off waits for the scheduler whenever another process holds a core (RESULTS.md).
+# ``--async-dispatch`` reproduces the old, handicapped baseline. Read when the CPU client
+# starts: must precede any JAX work.
+ASYNC_DISPATCH = "--async-dispatch" in sys.argv
+if not ASYNC_DISPATCH:
     jax.config.update("jax_cpu_enable_async_dispatch", False)
 
 import jax.numpy as jnp  # noqa: E402
@@ -44,6 +56,7 @@ from scipy.optimize import minimize  # noqa: E402
 from jaxhair import discrete as dd  # noqa: E402
 from jaxhair import extrapolate as ex  # noqa: E402
 from jaxhair import minimise as mm  # noqa: E402
+from jaxhair import newton as nw  # noqa: E402
 from jaxhair.params import HairParams, Scene  # noqa: E402
 
 try:
@@ -270,6 +283,37 @@ def section_speed(n_points, n_baseline, repeats, batched_baselines=("optax", "ja
     }
     log(f"[speed] jaxhair, one vmapped while loop: {t_plain / n_points * 1e6:.1f} us/point")
 
+    nopts = nw.NewtonOptions(gtol=GTOL)
+    first_n = nw.minimise_newton(SCENE, params, mesh, y0, options=nopts)
+    newton, t_newton = timed(
+        lambda: nw.minimise_newton(SCENE, params, mesh, y0, options=nopts), repeats
+    )
+    same = np.asarray((newton.state == ours.state) & newton.converged & ours.converged)
+    res["newton"] = {
+        "per_point_us": t_newton / n_points * 1e6,
+        "compile_seconds": float(first_n.compile_time),
+        "converged": float(np.mean(np.asarray(newton.converged))),
+        "max_grad_norm": float(np.max(np.asarray(newton.grad_norm))),
+        "evals_mean": float(np.mean(np.asarray(newton.evaluations))),
+        "evals_max": int(np.max(np.asarray(newton.evaluations))),
+        "iters_mean": float(np.mean(np.asarray(newton.iterations))),
+        "states": mm.summary(newton),
+        "same_state_as_lbfgs": float(np.mean(same)),
+        "same_state_max_energy_diff": float(
+            np.max(np.abs(np.asarray(newton.energy - ours.energy))[same])
+        ),
+        "same_state_max_s0_diff": float(np.max(np.abs(np.asarray(newton.s0 - ours.s0))[same])),
+    }
+    res["newton"]["per_eval_us"] = res["newton"]["per_point_us"] / res["newton"]["evals_mean"]
+    log(
+        f"[speed] jaxhair Newton (structured Hessian): {t_newton / n_points * 1e6:.1f} us/point, "
+        f"evaluations mean {res['newton']['evals_mean']:.1f} max {res['newton']['evals_max']}, "
+        f"compile {res['newton']['compile_seconds']:.2f} s; {mm.summary(newton)}; same state "
+        f"as L-BFGS {res['newton']['same_state_as_lbfgs']:.3f} (there |dE| <= "
+        f"{res['newton']['same_state_max_energy_diff']:.1e}, |ds0| <= "
+        f"{res['newton']['same_state_max_s0_diff']:.1e})"
+    )
+
     load_before = os.getloadavg()
     sc = scipy_loop(params, mesh, y0)
     t_sc = sc["seconds"]
@@ -336,6 +380,9 @@ def section_speed(n_points, n_baseline, repeats, batched_baselines=("optax", "ja
             f"{res[name]['iters_mean']:.1f} max {res[name]['iters_max']}"
         )
     res["speedup_vs_scipy"] = res["scipy"]["per_point_us"] / res["jaxhair"]["per_point_us"]
+    res["newton_speedup_vs_scipy"] = res["scipy"]["per_point_us"] / res["newton"]["per_point_us"]
+    res["jaxhair"]["per_eval_us"] = res["jaxhair"]["per_point_us"] / res["jaxhair"]["evals_mean"]
+    res["async_dispatch"] = ASYNC_DISPATCH
     # typical: the baseline's median cost per evaluation (robust to scheduling stalls, which
     # dominate its mean under load) times its mean number of evaluations
     typical = float(np.median(per_eval) * np.mean(sc["nfev"]))
@@ -356,6 +403,13 @@ def section_speed(n_points, n_baseline, repeats, batched_baselines=("optax", "ja
         f"{res['jaxhair']['per_point_us_min']:.1f} us/point); load average "
         f"{load_before[0]:.1f} -> {load_after[0]:.1f}"
     )
+    log(
+        f"[speed] per evaluation: scipy loop {res['scipy']['per_eval_us_median']:.0f} us (one "
+        f"point a call), jaxhair L-BFGS {res['jaxhair']['per_eval_us']:.2f} us and Newton "
+        f"{res['newton']['per_eval_us']:.2f} us per point (batched); Newton's speedup "
+        f"{res['newton_speedup_vs_scipy']:.1f}; async dispatch {res['async_dispatch']}; load "
+        f"average {load_before[0]:.2f} -> {load_after[0]:.2f} (1-minute, {os.cpu_count()} cores)"
+    )
     return res
 
 
@@ -370,6 +424,9 @@ def section_iterations(n_points, ns):
         r, t = timed(lambda mesh=mesh, y0=y0: mm.minimise(SCENE, params, mesh, y0), 2)
         it = np.asarray(r.iterations)
         ev = np.asarray(r.evaluations)
+        nw.minimise_newton(SCENE, params, mesh, y0)
+        rn, tn = timed(lambda mesh=mesh, y0=y0: nw.minimise_newton(SCENE, params, mesh, y0), 2)
+        evn = np.asarray(rn.evaluations)
         rows.append(
             {
                 "N": n,
@@ -381,7 +438,15 @@ def section_iterations(n_points, ns):
                 "per_point_us": t / n_points * 1e6,
                 "compile_seconds": comp,
                 "converged": float(np.mean(np.asarray(r.converged))),
+                "newton_evals_mean": float(evn.mean()),
+                "newton_evals_max": int(evn.max()),
+                "newton_per_point_us": tn / n_points * 1e6,
+                "newton_converged": float(np.mean(np.asarray(rn.converged))),
             }
+        )
+        log(
+            f"[iterations] N={n:4d} Newton: evaluations mean {evn.mean():.1f} max {evn.max()}; "
+            f"{tn / n_points * 1e6:.0f} us/point; converged {rows[-1]['newton_converged']:.3f}"
         )
         log(
             f"[iterations] N={n:4d}: iterations median {rows[-1]['iters_median']:.0f} mean "
@@ -479,9 +544,9 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="512 points, no error section")
     ap.add_argument("--out", default=os.path.dirname(os.path.abspath(__file__)))
     ap.add_argument(
-        "--sync-dispatch",
+        "--async-dispatch",
         action="store_true",
-        help="run JAX's CPU dispatch synchronously (faster scipy baseline calls)",
+        help="leave JAX's asynchronous CPU dispatch on (the old, slower baseline calls)",
     )
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
@@ -497,7 +562,7 @@ def main(argv=None):
         iters = section_iterations(512, (8, 16, 32, 64, 128, 256, 512))
         err = section_error_vs_time(256, (8, 16, 32, 64, 128, 256), args.out)
         report = {"env": env, "speed": speed, "iterations": iters, "error_vs_time": err}
-        name = "results_sync.json" if args.sync_dispatch else "results.json"
+        name = "results_async.json" if args.async_dispatch else "results.json"
         with open(os.path.join(args.out, name), "w") as fh:
             json.dump(report, fh, indent=1)
     log(f"[total] {time.perf_counter() - t0:.1f} s")

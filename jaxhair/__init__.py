@@ -21,9 +21,11 @@ from jaxhair import (
     elliptic,
     extrapolate,
     fast_equilibria,
+    hessian,
     implicit,
     laplace,
     minimise,
+    newton,
     precision,
     pressure,
     programs,
@@ -79,6 +81,7 @@ from jaxhair.extrapolate import ExtrapolatedResult
 from jaxhair.fast_equilibria import equilibria_fast
 from jaxhair.implicit import ImplicitSolution, implicit_y, minimise_differentiable
 from jaxhair.minimise import MinimiseResult, SolverOptions, default_options, failure_reason
+from jaxhair.newton import NewtonOptions, minimise_newton
 from jaxhair.params import HairParams, Scene, make_params
 from jaxhair.precision import Float32VerdictWarning
 from jaxhair.results import RESULTS, STATES, outcome, state_name
@@ -101,6 +104,7 @@ __all__ = [
     "ImplicitSolution",
     "Mesh",
     "MinimiseResult",
+    "NewtonOptions",
     "Scene",
     "Shape",
     "SolverOptions",
@@ -145,6 +149,7 @@ __all__ = [
     "free_hessian",
     "hair_curve",
     "hair_geometry",
+    "hessian",
     "implicit",
     "implicit_y",
     "laplace",
@@ -152,6 +157,8 @@ __all__ = [
     "make_params",
     "mesh",
     "minimise",
+    "minimise_newton",
+    "newton",
     "minimise_differentiable",
     "outcome",
     "precision",

@@ -70,6 +70,8 @@ __all__ = [
     "encode",
     "energy",
     "free_variables",
+    "increments",
+    "interface_excess",
     "initial_guess",
     "mesh",
     "node_angles",
@@ -79,6 +81,7 @@ __all__ = [
     "pressure_interface",
     "prolong",
     "rule_positions",
+    "segment_sums",
     "sincos",
     "split",
 ]
@@ -548,3 +551,10 @@ def prolong(scene: Scene, params: HairParams, coarse: Mesh, fine: Mesh, y):
     # At s0 = 0 (1) the lower (upper) nodes coincide, but psi is constant across them there.
     psi_f = jnp.interp(s_f, s_c, psi_c)
     return encode(scene, params, fine, psi_f, contact_height(y))
+
+
+# Public names of the building blocks that jaxhair.hessian differentiates piece by piece (the
+# structured Hessian reuses the one home of each formula instead of writing it again).
+increments = _increments
+segment_sums = _segment_sums
+interface_excess = _interface_excess

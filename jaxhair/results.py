@@ -83,6 +83,8 @@ class RESULTS:
     eq_root_failed = 4194304
     # Laplace pressure: the sag transition
     floods = 8388608
+    # Newton minimiser (jaxhair.newton): its globalisation gave up
+    trust_region = 16777216
 
 
 _MESSAGES = {
@@ -121,6 +123,8 @@ _MESSAGES = {
     RESULTS.eq_root_failed: "an equilibrium was bracketed but its shape could not be computed",
     RESULTS.floods: "floods: the interface arc reaches the substrate (sag under pressure), the "
     "liquid wets the gap down to it (P1, F: C; the doublet's lower gap: U)",
+    RESULTS.trust_region: "Newton's shift mu grew past max_shift without a decrease of the "
+    "energy (no descent from the structured Hessian even close to steepest descent)",
 }
 
 _NAMES = {v: k for k, v in vars(RESULTS).items() if not k.startswith("_")}
@@ -138,6 +142,7 @@ PRECEDENCE = (
     RESULTS.not_converged,
     RESULTS.max_iter,
     RESULTS.linesearch,
+    RESULTS.trust_region,
     RESULTS.coarse_mesh,
     RESULTS.levels_disagree,
     RESULTS.not_minimum,

@@ -42,8 +42,10 @@ LAYERS = {
     # 5: models built on both; the chain energy of the dynamics (per-gap contacts, flooding)
     "chain": 5,
     "chain_energy": 5,
+    "hessian": 5,  # the discrete energy's exact Hessian by its structure, O(N) solves
     # 6: the minimiser
     "minimise": 6,
+    "newton": 7,  # Newton steps with the structured Hessian (shares minimise's results)
     # 7: stability, implicit derivatives, extrapolation
     "stability": 7,
     "implicit": 7,
