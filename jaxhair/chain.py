@@ -106,8 +106,10 @@ __all__ = [
     "bloch_hessian",
     "bloch_spectrum",
     "cell_blocks",
+    "cell_energy",
     "chain_hessian",
     "chain_wavenumbers",
+    "contacts_ok",
     "edge_spectra",
     "edges_at_contact",
     "encode_hair",
@@ -1064,3 +1066,9 @@ def periodic_stability(state: str, params: HairParams, *, n_lower=16, n_upper=16
     k = wavenumbers() if k is None else k
     pol, st = stability_at_theta(spec, params, jnp.asarray(s0), k)
     return s0, pol, st
+
+
+# Public names for jaxhair.chain_newton, which differentiates the cell energy pair by pair and
+# keeps its Newton steps inside the contacts' intervals.
+cell_energy = _cell_energy
+contacts_ok = _contacts_ok

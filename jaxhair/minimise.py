@@ -71,16 +71,20 @@ __all__ = [
     "RawSolution",
     "SolverOptions",
     "default_options",
+    "empty_raw",
     "empty_state",
     "failure_reason",
     "minimise",
     "minimise_batch",
     "minimise_point",
+    "queue_slots",
     "solve_batch_plain",
     "solve_batch_queue",
     "state_name",
+    "select_rows",
     "step",
     "summary",
+    "work_queue",
 ]
 
 # ---------------------------------------------------------------- codes
@@ -464,6 +468,74 @@ def solve_batch_plain(scene: Scene, params: HairParams, mesh: discrete.Mesh, y0,
     return _raw(it, w)
 
 
+def work_queue(n_points: int, slots: int, chunk: int, start, step, done, record, refill, out0):
+    """The device-side work queue shared by the batched solvers (L-BFGS here, Newton in
+    :mod:`jaxhair.newton`): ``slots`` points iterate at once; every ``chunk`` steps the finished
+    ones write their result and take the next pending points. One jittable ``while_loop``.
+
+    Args:
+        n_points: B, the points to solve (indices 0 .. B-1).
+        slots, chunk: W slots, K steps between two refills.
+        start: ``idx (W,) -> state``, the solver state of slots starting points ``idx``.
+        step: ``state -> state``, one solver step of every slot.
+        done: ``state -> (W,) bool``, the slots whose point has finished.
+        record: ``state -> RawSolution`` of the slots (rows of unfinished slots are dropped).
+        refill: ``(state, take_new (W,) bool, owner (W,) int) -> state``: the slots where
+            ``take_new`` start point ``owner`` afresh; slots with ``owner < 0`` stay idle
+            (their ``done`` must read True).
+        out0: the RawSolution with B rows the results are written into.
+    """
+    B, W, K = n_points, slots, chunk
+    owner0 = jnp.arange(W, dtype=jnp.int32)
+    carry0 = (start(owner0), owner0, out0, jnp.asarray(W, jnp.int32))
+
+    def body(carry):
+        state, owner, out, nxt = carry
+        state = jax.lax.fori_loop(0, K, lambda _, s: step(s), state)
+        # record finished points (scatter; rows of unfinished slots are dropped)
+        finished = done(state) & (owner >= 0)
+        dest = jnp.where(finished, owner, B)
+        out = jax.tree.map(lambda o, r: o.at[dest].set(r, mode="drop"), out, record(state))
+        # refill: the k-th free slot takes pending point nxt + k
+        free = finished | (owner < 0)
+        rank = jnp.cumsum(free) - 1
+        cand = nxt + rank
+        take_new = free & (cand < B)
+        new_owner = jnp.where(take_new, cand, jnp.where(free, -1, owner)).astype(jnp.int32)
+        nxt = jnp.minimum(nxt + jnp.sum(free), B).astype(jnp.int32)
+        return refill(state, take_new, new_owner), new_owner, out, nxt
+
+    carry = jax.lax.while_loop(lambda c: jnp.any(c[1] >= 0), body, carry0)
+    return carry[2]
+
+
+def queue_slots(n_points: int, slots: int) -> int:
+    """Slots of the work queue for a batch of ``n_points``: at most ``slots``, and no more than
+    B/8 (down to 32) so that the tail -- the last W points, which wait for their slowest --
+    stays a small part of the batch (measured: 512 points, 64 slots 97 us/point, 128 slots
+    118 us/point)."""
+    return max(1, min(int(slots), max(32, n_points // 8), n_points))
+
+
+def empty_raw(n_points: int, n_vars: int, dtype) -> RawSolution:
+    """A RawSolution of zeros with ``n_points`` rows (the queue's output buffer)."""
+    return RawSolution(
+        y=jnp.zeros((n_points, n_vars), dtype),
+        energy=jnp.zeros((n_points,), dtype),
+        grad_norm=jnp.zeros((n_points,), dtype),
+        iterations=jnp.zeros((n_points,), jnp.int32),
+        evaluations=jnp.zeros((n_points,), jnp.int32),
+        code=jnp.zeros((n_points,), jnp.int32),
+    )
+
+
+def select_rows(mask, new, old):
+    """Per slot (leading axis), ``new`` where ``mask`` else ``old``, leaf by leaf."""
+    return jax.tree.map(
+        lambda a, b: jnp.where(mask.reshape((-1,) + (1,) * (a.ndim - 1)), a, b), new, old
+    )
+
+
 def solve_batch_queue(scene: Scene, params: HairParams, mesh: discrete.Mesh, y0, options):
     """Work-queue driver: ``options.slots`` points iterate at once; finished slots are refilled.
 
@@ -472,11 +544,7 @@ def solve_batch_queue(scene: Scene, params: HairParams, mesh: discrete.Mesh, y0,
     ring-memory slot alignment differs, which does not change the arithmetic).
     """
     B, n = y0.shape
-    # at most ``slots``, and no more than B/8 (down to 32) so that the tail -- the last W
-    # points, which wait for their slowest -- stays a small part of the batch (measured:
-    # 512 points, 64 slots 97 us/point, 128 slots 118 us/point)
-    W = max(1, min(int(options.slots), max(32, B // 8), B))
-    K = max(1, int(options.chunk))
+    W = queue_slots(B, options.slots)
     dtype = y0.dtype
     w_all = jnp.broadcast_to(jnp.asarray(params.w, dtype), (B,))
     x0_all = _to_x(y0, w_all)
@@ -492,55 +560,37 @@ def solve_batch_queue(scene: Scene, params: HairParams, mesh: discrete.Mesh, y0,
             h0_all[j],
         )
 
-    out0 = RawSolution(
-        y=jnp.zeros((B, n), dtype),
-        energy=jnp.zeros((B,), dtype),
-        grad_norm=jnp.zeros((B,), dtype),
-        iterations=jnp.zeros((B,), jnp.int32),
-        evaluations=jnp.zeros((B,), jnp.int32),
-        code=jnp.zeros((B,), jnp.int32),
-    )
+    def start(idx):
+        p, w, x0, h0 = take(idx)
+        it, mem = empty_state(x0, h0, options)
+        return it, mem, p, w, h0
 
-    owner0 = jnp.arange(W, dtype=jnp.int32)
-    p0, w0, x00, h00 = take(owner0)
-    it0, mem0 = empty_state(x00, h00, options)
-    carry0 = (it0, mem0, owner0, p0, w0, h00, out0, jnp.asarray(W, jnp.int32))
+    def step_(state):
+        it, mem, p, w, h0 = state
+        it, mem = step(_scaled_vg(scene, p, mesh), it, mem, h0, w, options)
+        return it, mem, p, w, h0
 
-    def body(carry):
-        it, mem, owner, p, ws, h0, out, nxt = carry
-        vg = _scaled_vg(scene, p, mesh)
-
-        def inner(_, c):
-            return step(vg, *c, h0, ws, options)
-
-        it, mem = jax.lax.fori_loop(0, K, inner, (it, mem))
-        # record finished points (scatter; rows of unfinished slots are dropped)
-        finished = it.done & (owner >= 0)
-        dest = jnp.where(finished, owner, B)
-        res = _raw(it, ws)
-        out = jax.tree.map(lambda o, r: o.at[dest].set(r, mode="drop"), out, res)
-        # refill: the k-th free slot takes pending point nxt + k
-        free = finished | (owner < 0)
-        rank = jnp.cumsum(free) - 1
-        cand = nxt + rank
-        take_new = free & (cand < B)
-        new_owner = jnp.where(take_new, cand, jnp.where(free, -1, owner)).astype(jnp.int32)
-        nxt = jnp.minimum(nxt + jnp.sum(free), B).astype(jnp.int32)
-        p_n, w_n, x0_n, h0_n = take(new_owner)
+    def refill(state, take_new, owner):
+        it, mem, p, w, h0 = state
+        p_n, w_n, x0_n, h0_n = take(owner)
         it_n, _ = empty_state(x0_n, h0_n, options)
-        sel = lambda a, b: jnp.where(  # noqa: E731
-            take_new.reshape((-1,) + (1,) * (a.ndim - 1)), a, b
-        )
-        it = jax.tree.map(sel, it_n, it)
-        it = it._replace(done=it.done | (new_owner < 0))
+        it = select_rows(take_new, it_n, it)
+        it = it._replace(done=it.done | (owner < 0))
         mem = mem._replace(rho=jnp.where(take_new[None, :], 0.0, mem.rho))
-        p = jax.tree.map(sel, p_n, p)
-        ws = sel(w_n, ws)
-        h0 = sel(h0_n, h0)
-        return it, mem, new_owner, p, ws, h0, out, nxt
+        p, w, h0 = select_rows(take_new, (p_n, w_n, h0_n), (p, w, h0))
+        return it, mem, p, w, h0
 
-    carry = jax.lax.while_loop(lambda c: jnp.any(c[2] >= 0), body, carry0)
-    return carry[6]
+    return work_queue(
+        B,
+        W,
+        max(1, int(options.chunk)),
+        start,
+        step_,
+        lambda s: s[0].done,
+        lambda s: _raw(s[0], s[3]),
+        refill,
+        empty_raw(B, n, dtype),
+    )
 
 
 # ---------------------------------------------------------------- results

@@ -22,8 +22,8 @@ Design:
   the gradient norm fell (as the approximate-Wolfe test of the L-BFGS solver).
 * **One evaluation per step and member**: energy, gradient and the structured Hessian at the
   trial point (one forward-over-reverse pass plus the chord's derivatives), then one solve; no
-  member waits inside an iteration. Batches run as one vmapped ``while_loop`` (Newton's
-  iteration counts vary little: measured in ``benchmarks/RESULTS.md``).
+  member waits inside an iteration. Batches run through the work queue of
+  :func:`jaxhair.minimise.work_queue`, so a slow point does not hold the batch.
 * **Bounds** s0 = 0 and 1 as in :mod:`jaxhair.discrete`: zeta makes them regular points.
 
 Scenes with Laplace pressure are refused (:func:`jaxhair.hessian.supported`): use
@@ -71,6 +71,9 @@ class NewtonOptions:
         max_shift: mu past it ends the point with ``RESULTS.trust_region``.
         max_resolves: solves with a raised mu per step where the shifted Hessian is not
             positive definite along the step (no evaluation between them).
+        queue, slots, chunk: run through the work queue of :mod:`jaxhair.minimise` (at most
+            ``slots`` points at a time, also capped at max(32, B/8); refilled every ``chunk``
+            steps), or as one vmapped loop (``queue=False``).
         max_step: largest step (Euclidean norm in x = (w zeta, q)).
         f_noise: relative energy rounding tolerated at rounding level (module docstring).
         end_tol: s0 within this of 0 or 1 is reported as the end state (F, C or U).
@@ -87,6 +90,9 @@ class NewtonOptions:
     min_shift: float = 1e-5
     max_shift: float = 1e10
     max_resolves: int = 6
+    queue: bool = True
+    slots: int = 128
+    chunk: int = 2
     max_step: float = 1.0
     f_noise: float = 1e-12
     end_tol: float = 1e-8
@@ -98,7 +104,7 @@ class NewtonOptions:
                 f"hessian_check = {self.hessian_check!r} is not allowed; allowed values are "
                 "'structured', 'ends', 'none'"
             )
-        for name in ("max_iter", "max_evals"):
+        for name in ("max_iter", "max_evals", "slots", "chunk"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(
                     f"{name} = {getattr(self, name)!r} is outside the allowed range >= 1"
@@ -248,21 +254,36 @@ def newton_step(scene: Scene, mesh: discrete.Mesh, params, st: NewtonState, opt:
     )
 
 
-def _initial(scene, mesh, params, x0):
+def _zero_hessian(B, mesh, dt):
+    """A StructuredHessian of zeros for B members (the first trial is always accepted)."""
+    N = mesh.n_segments
+    z = lambda *shape: jnp.zeros((B,) + shape, dt)  # noqa: E731
+    return hessian.StructuredHessian(
+        inv_w2=z(),
+        sqrt_h=z(N),
+        band_diag=z(N),
+        band_off=z(N - 1),
+        u=z(N, 2),
+        c=z(2, 2),
+        border=z(mesh.n_vars),
+    )
+
+
+def _initial(mesh, x0):
+    """State whose first step evaluates the starting points ``x0`` (B, n) (``fresh``)."""
     B = x0.shape[0]
     dt = x0.dtype
-    # a placeholder Hessian of the right shapes (never used: the first trial is accepted)
-    H = jax.vmap(lambda p, x: _evaluate(scene, mesh, p, x)[2])(params, x0)
     zi = jnp.zeros((B,), jnp.int32)
+    zf = jnp.zeros((B,), dt)
     return NewtonState(
         x=x0,
-        f=jnp.zeros((B,), dt),
+        f=zf,
         g=jnp.zeros_like(x0),
-        hess=jax.tree.map(jnp.zeros_like, H),
+        hess=_zero_hessian(B, mesh, dt),
         p=jnp.zeros_like(x0),
-        pred=jnp.zeros((B,), dt),
-        mu=jnp.zeros((B,), dt),
-        mu_kept=jnp.zeros((B,), dt),
+        pred=zf,
+        mu=zf,
+        mu_kept=zf,
         nu=jnp.full((B,), 2.0, dt),
         k=zi,
         nfev=zi,
@@ -272,14 +293,7 @@ def _initial(scene, mesh, params, x0):
     )
 
 
-def solve_batch_newton(scene: Scene, params: HairParams, mesh: discrete.Mesh, y0, options):
-    """The Newton iteration on a batch (``params`` leaves (B,), ``y0`` (B, n)) as one vmapped
-    ``while_loop``; returns :class:`jaxhair.minimise.RawSolution`. Pure and jittable."""
-    w = jnp.asarray(params.w, y0.dtype)
-    st = _initial(scene, mesh, params, y0.at[:, 0].multiply(w))
-    st = jax.lax.while_loop(
-        lambda s: ~jnp.all(s.done), lambda s: newton_step(scene, mesh, params, s, options), st
-    )
+def _raw(st: NewtonState, w) -> minimise.RawSolution:
     return minimise.RawSolution(
         y=st.x.at[:, 0].divide(w),
         energy=st.f,
@@ -287,6 +301,57 @@ def solve_batch_newton(scene: Scene, params: HairParams, mesh: discrete.Mesh, y0
         iterations=st.k,
         evaluations=st.nfev,
         code=st.code,
+    )
+
+
+def solve_batch_newton(scene: Scene, params: HairParams, mesh: discrete.Mesh, y0, options):
+    """The Newton iteration on a batch (``params`` leaves (B,), ``y0`` (B, n)); returns
+    :class:`jaxhair.minimise.RawSolution`. Pure and jittable. ``options.queue``: through the
+    work queue of :func:`jaxhair.minimise.work_queue` (``slots`` points at a time, refilled
+    every ``chunk`` steps), else one vmapped ``while_loop`` until the slowest member is done
+    (the same iterates point by point)."""
+    B, n = y0.shape
+    dt = y0.dtype
+    w_all = jnp.broadcast_to(jnp.asarray(params.w, dt), (B,))
+    params = jax.tree.map(lambda a: jnp.broadcast_to(jnp.asarray(a, dt), (B,)), params)
+    x0_all = y0.at[:, 0].multiply(w_all)
+    if not options.queue:
+        st = jax.lax.while_loop(
+            lambda s: ~jnp.all(s.done),
+            lambda s: newton_step(scene, mesh, params, s, options),
+            _initial(mesh, x0_all),
+        )
+        return _raw(st, w_all)
+
+    def take(idx):
+        j = jnp.clip(idx, 0, B - 1)
+        return jax.tree.map(lambda a: a[j], params), x0_all[j]
+
+    def start(idx):
+        p, x0 = take(idx)
+        return _initial(mesh, x0), p
+
+    def step(state):
+        st, p = state
+        return newton_step(scene, mesh, p, st, options), p
+
+    def refill(state, take_new, owner):
+        st, p = state
+        p_n, x0_n = take(owner)
+        st = minimise.select_rows(take_new, _initial(mesh, x0_n), st)
+        st = st._replace(done=st.done | (owner < 0))
+        return st, minimise.select_rows(take_new, p_n, p)
+
+    return minimise.work_queue(
+        B,
+        minimise.queue_slots(B, options.slots),
+        max(1, int(options.chunk)),
+        start,
+        step,
+        lambda s: s[0].done,
+        lambda s: _raw(s[0], s[1].w),
+        refill,
+        minimise.empty_raw(B, n, dt),
     )
 
 

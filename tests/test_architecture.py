@@ -45,6 +45,7 @@ LAYERS = {
     "hessian": 5,  # the discrete energy's exact Hessian by its structure, O(N) solves
     # 6: the minimiser
     "minimise": 6,
+    "chain_newton": 6,  # block-structured Newton on chain energies
     "newton": 7,  # Newton steps with the structured Hessian (shares minimise's results)
     # 7: stability, implicit derivatives, extrapolation
     "stability": 7,
