@@ -64,6 +64,7 @@ __all__ = [
     "STATE_P1",
     "STATE_P2",
     "STATE_U",
+    "TRUST_REGION",
     "TRACE_COUNT",
     "Iterate",
     "Memory",
@@ -78,6 +79,7 @@ __all__ = [
     "minimise_batch",
     "minimise_point",
     "queue_slots",
+    "run_cached",
     "solve_batch_plain",
     "solve_batch_queue",
     "state_name",
@@ -93,6 +95,7 @@ __all__ = [
 OK = RESULTS.successful
 MAX_ITER = RESULTS.max_iter
 LINESEARCH = RESULTS.linesearch
+TRUST_REGION = RESULTS.trust_region  # jaxhair.newton's globalisation gave up (same results)
 NONFINITE = RESULTS.nonfinite
 COARSE_MESH = RESULTS.coarse_mesh
 HAIRS_TOUCH = RESULTS.hairs_touch
@@ -102,6 +105,7 @@ FAILURES = (
     OK,
     MAX_ITER,
     LINESEARCH,
+    TRUST_REGION,
     NONFINITE,
     COARSE_MESH,
     HAIRS_TOUCH,
@@ -858,19 +862,27 @@ def minimise(
         check_s0(s0)
     shape, pf, y0f = _batch_inputs(scene, params, mesh, y0, s0)
     options = default_options(y0f.dtype) if options is None else options
+    return run_cached(_COMPILED, _minimise_core, scene, mesh, options, pf, y0f, shape)
+
+
+def run_cached(cache, core, scene, mesh, options, pf, y0f, shape) -> MinimiseResult:
+    """Run the jitted batched ``core(scene, mesh, options, params, y0)`` through the executable
+    ``cache`` (one executable per scene, mesh, options, batch size and dtype; the least
+    recently used dropped past ``MAX_COMPILED``), timing the solve and any compilation; the
+    host driver of :func:`minimise` and :func:`jaxhair.newton.minimise_newton`."""
     if options.hessian_check != "none":
         precision.warn_float32_verdict(y0f, what="a minimum verdict (second-order test)")
     jax.block_until_ready((pf, y0f))
     key = (scene, mesh, options, math.prod(shape), jnp.dtype(y0f.dtype).name)
     compile_time = 0.0
-    executable = _COMPILED.pop(key, None)
+    executable = cache.pop(key, None)
     if executable is None:
         t0 = time.perf_counter()
-        executable = _minimise_core.lower(scene, mesh, options, pf, y0f).compile()
+        executable = core.lower(scene, mesh, options, pf, y0f).compile()
         compile_time = time.perf_counter() - t0
-    _COMPILED[key] = executable  # now the most recently used
-    while len(_COMPILED) > MAX_COMPILED:
-        del _COMPILED[next(iter(_COMPILED))]
+    cache[key] = executable  # now the most recently used
+    while len(cache) > MAX_COMPILED:
+        del cache[next(iter(cache))]
     t1 = time.perf_counter()
     res = jax.block_until_ready(executable(pf, y0f))
     t2 = time.perf_counter()

@@ -33,15 +33,13 @@ Scenes with Laplace pressure are refused (:func:`jaxhair.hessian.supported`): us
 from __future__ import annotations
 
 import dataclasses
-import math
-import time
 from functools import partial
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 
-from jaxhair import discrete, hessian, minimise, precision
+from jaxhair import discrete, hessian, minimise
 from jaxhair.params import HairParams, Scene, check_s0, validate_params
 from jaxhair.results import RESULTS
 
@@ -464,23 +462,4 @@ def minimise_newton(
         check_s0(s0)
     shape, pf, y0f = minimise._batch_inputs(scene, params, mesh, y0, s0)
     options = default_newton_options(y0f.dtype) if options is None else options
-    if options.hessian_check != "none":
-        precision.warn_float32_verdict(y0f, what="a minimum verdict (second-order test)")
-    jax.block_until_ready((pf, y0f))
-    key = (scene, mesh, options, math.prod(shape), jnp.dtype(y0f.dtype).name)
-    compile_time = 0.0
-    executable = _COMPILED.pop(key, None)
-    if executable is None:
-        t0 = time.perf_counter()
-        executable = _newton_core.lower(scene, mesh, options, pf, y0f).compile()
-        compile_time = time.perf_counter() - t0
-    _COMPILED[key] = executable
-    while len(_COMPILED) > minimise.MAX_COMPILED:
-        del _COMPILED[next(iter(_COMPILED))]
-    t1 = time.perf_counter()
-    res = jax.block_until_ready(executable(pf, y0f))
-    t2 = time.perf_counter()
-    dt = y0f.dtype
-    return minimise._unflatten(res, shape)._replace(
-        wall_time=jnp.asarray(t2 - t1, dt), compile_time=jnp.asarray(compile_time, dt)
-    )
+    return minimise.run_cached(_COMPILED, _newton_core, scene, mesh, options, pf, y0f, shape)

@@ -49,14 +49,17 @@ def _random_ys(mesh, n, seed):
 
 @pytest.mark.parametrize("name", sorted(SCENES))
 def test_structured_hessian_equals_jax_hessian(name):
-    """Every rule, one and three lower segments: the assembled structured Hessian equals the
+    """Rules and one or three lower segments: the assembled structured Hessian equals the
     dense autodiff Hessian to rounding (measured <= 5e-15 relative; tolerance 1e-12), and
     solve_shifted equals a dense solve of the shifted, scaled matrix (measured <= 2e-15;
     tolerance 1e-10 relative: the solve's conditioning is ~N^2 in the node-angle variables)."""
     scene = SCENES[name]
     p = _params(100.0, 1.3)
-    for rule in dd.RULES:
-        for n1 in (1, 3):
+    # every rule and both lower-mesh cases for P1; the other scenes change only traced numbers
+    # (Omega, the Cassie angle) or the interface term (P2), so two rules suffice there
+    rules = dd.RULES if name == "P1" else ("trapezoid", "exact")
+    for rule in rules:
+        for n1 in (1, 3) if name == "P1" else (3,):
             mesh = dd.Mesh(n_lower=n1, n_upper=7, rule=rule)
 
             @jax.jit
