@@ -249,6 +249,19 @@ def jaxopt_batch(params, mesh, y0, maxiter=500):
 # ---------------------------------------------------------------- sections
 
 
+def solver_stats(r, seconds, n_points):
+    """The per-solver columns of the speed section from a MinimiseResult and its wall time."""
+    return {
+        "per_point_us": seconds / n_points * 1e6,
+        "converged": float(np.mean(np.asarray(r.converged))),
+        "max_grad_norm": float(np.max(np.asarray(r.grad_norm))),
+        "evals_mean": float(np.mean(np.asarray(r.evaluations))),
+        "evals_max": int(np.max(np.asarray(r.evaluations))),
+        "iters_mean": float(np.mean(np.asarray(r.iterations))),
+        "states": mm.summary(r),
+    }
+
+
 def section_speed(n_points, n_baseline, repeats, batched_baselines=("optax", "jaxopt")):
     mesh = dd.mesh(64)
     params = random_points(n_points)
@@ -260,16 +273,7 @@ def section_speed(n_points, n_baseline, repeats, batched_baselines=("optax", "ja
     res["compile_seconds"] = float(first.compile_time)
     stats = {"wall": [], "cpu": []}
     ours, t_ours = timed(lambda: mm.minimise(SCENE, params, mesh, y0, options=opts), repeats, stats)
-    res["jaxhair"] = {
-        "seconds": t_ours,
-        "per_point_us": t_ours / n_points * 1e6,
-        "converged": float(np.mean(np.asarray(ours.converged))),
-        "max_grad_norm": float(np.max(np.asarray(ours.grad_norm))),
-        "evals_mean": float(np.mean(np.asarray(ours.evaluations))),
-        "evals_max": int(np.max(np.asarray(ours.evaluations))),
-        "iters_mean": float(np.mean(np.asarray(ours.iterations))),
-        "states": mm.summary(ours),
-    }
+    res["jaxhair"] = {"seconds": t_ours, **solver_stats(ours, t_ours, n_points)}
     log(
         f"[speed] jaxhair (work queue): {t_ours / n_points * 1e6:.1f} us/point, "
         f"compile {res['compile_seconds']:.2f} s; {mm.summary(ours)}"
@@ -290,14 +294,8 @@ def section_speed(n_points, n_baseline, repeats, batched_baselines=("optax", "ja
     )
     same = np.asarray((newton.state == ours.state) & newton.converged & ours.converged)
     res["newton"] = {
-        "per_point_us": t_newton / n_points * 1e6,
+        **solver_stats(newton, t_newton, n_points),
         "compile_seconds": float(first_n.compile_time),
-        "converged": float(np.mean(np.asarray(newton.converged))),
-        "max_grad_norm": float(np.max(np.asarray(newton.grad_norm))),
-        "evals_mean": float(np.mean(np.asarray(newton.evaluations))),
-        "evals_max": int(np.max(np.asarray(newton.evaluations))),
-        "iters_mean": float(np.mean(np.asarray(newton.iterations))),
-        "states": mm.summary(newton),
         "same_state_as_lbfgs": float(np.mean(same)),
         "same_state_max_energy_diff": float(
             np.max(np.abs(np.asarray(newton.energy - ours.energy))[same])
