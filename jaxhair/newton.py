@@ -310,8 +310,8 @@ def solve_batch_newton(scene: Scene, params: HairParams, mesh: discrete.Mesh, y0
     (the same iterates point by point)."""
     B, n = y0.shape
     dt = y0.dtype
-    w_all = jnp.broadcast_to(jnp.asarray(params.w, dt), (B,))
     params = jax.tree.map(lambda a: jnp.broadcast_to(jnp.asarray(a, dt), (B,)), params)
+    w_all = params.w
     x0_all = y0.at[:, 0].multiply(w_all)
     if not options.queue:
         st = jax.lax.while_loop(
@@ -390,7 +390,8 @@ def inertia_ok(H: hessian.StructuredHessian, n_lower: int):
         V,
     )
     small = -jnp.diag(1.0 / safe_c) - V.T @ tinv_v
-    small = jnp.where(keep[:, None] & keep[None, :], small, jnp.diag(jnp.where(keep, -1.0, -1.0)))
+    # a zero eigenvalue of C drops its term: -1 on both sides of the inertia count
+    small = jnp.where(keep[:, None] & keep[None, :], small, -jnp.eye(2, dtype=dt))
     sv = jnp.linalg.eigvalsh(small)
     neg_small = jnp.sum(sv < 0)
     neg_dinv = jnp.sum(jnp.where(keep, -1.0 / safe_c, -1.0) < 0)
