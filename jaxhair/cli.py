@@ -16,6 +16,7 @@ from pathlib import Path
 
 __all__ = [
     "DEG",
+    "check_args",
     "cmd_boundaries",
     "cmd_phase",
     "cmd_point",
@@ -170,6 +171,21 @@ def _num(x):
     return x if math.isfinite(x) else None
 
 
+def _apparent(energy, D):
+    """``apparent_angle_deg`` and ``apparent_in_range`` of a state block: the large-drop apparent
+    angle of the state (jaxhair.apparent: cos theta* = -1 - E/D, E per hair relative to F),
+    clamped to 180 deg (the state lies above F) or 0 deg (the liquid spreads) and flagged there."""
+    from jaxhair import apparent
+
+    if energy is None:
+        return {"apparent_angle_deg": None, "apparent_in_range": False}
+    a = apparent.apparent_angle(energy, D)
+    return {
+        "apparent_angle_deg": _num(a.theta_app / DEG),
+        "apparent_in_range": bool(a.in_range),
+    }
+
+
 def _discrete_setup(scene, n_segments):
     """Mesh and solver options of `point`'s discrete block."""
     import dataclasses
@@ -211,6 +227,7 @@ def _discrete_point(scene, p, eq, n_segments):
         "psi_tip_deg": _num(psi_tip / DEG),
         "s0": _num(cl.s0),
         "energy": _num(cl.energy),
+        **_apparent(_num(cl.energy), float(p.D)),
         "min_eigenvalue": _num(cl.min_eigenvalue),
         "converged": bool(cl.converged),
         "iterations": int(cl.iterations),
@@ -243,6 +260,7 @@ def _f_point(args, p, n_segments):
             "outcome": "converged" if bool(f.converged) else "not converged",
             "psi_tip_deg": _num(f.psi_tip / DEG),
             "energy": _num(f.energy),
+            **_apparent(_num(f.energy), D),
             "min_eigenvalue": _num(f.min_eigenvalue),
             "kkt_multiplier": _num(f.kkt_multiplier),
             "metastable": bool(f.metastable),
@@ -276,6 +294,7 @@ def _u_point(args, p, n_segments):
         "state": "U",
         "psi_tip_deg": _num(psi_tip / DEG),
         "energy": _num(energy),
+        **_apparent(_num(energy), args.D),
         "min_eigenvalue": _num(st.lam_min),
         "pin_margin_deg": _num(st.pin_margin / DEG),
         "converged": bool(st.converged),
@@ -329,6 +348,7 @@ def cmd_point(args):
                 "alpha_deg": float(eq.alpha[i]) / DEG,
                 "psi_tip_deg": float(eq.psi_tip[i]) / DEG,
                 "energy": float(eq.energy[i]),
+                **_apparent(float(eq.energy[i]), args.D),
                 "stable": bool(eq.stable[i]),
                 "pinned": bool(eq.pinned[i]),
             }
@@ -630,9 +650,41 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
+_UNITS = (
+    "Units: angles in degrees, lengths in the hair length L (D = D/L), w = sqrt(gamma/K) L "
+    "(gamma Dy in 3D), energies in gamma L per hair (gamma Dy L per cell in 3D), pressure "
+    "P = p L / gamma."
+)
+
+_HELP = {
+    "reproduce": "Write the paper's figures (Fig. 3a-c, 4a-b, 5a-b, 6, 8a-b) and laplace.png on "
+    "the default scene D/L = 2, each as PNG with its data (.npz) and parameters (.json).",
+    "phase": "Metastability map of the chosen state on a (theta_Y, w) grid from the exact core "
+    "(optionally the discrete minimiser's Hessian verdict beside it), with the phase "
+    "boundaries solved from their equations; writes a PNG and its data.",
+    "shape": "Draw the hairs and the interface of the exact equilibria at one point (theta_Y, w, "
+    "D, tilt); writes a PNG and its data.",
+    "boundaries": "Phase boundaries of the chosen state solved from their defining equations "
+    "(fold P1 -> F, collapse s0 -> 0, depinning, cusp, critical point, U -> C), as curves "
+    "theta_Y(w); under --pressure the exact F lines.",
+    "point": "Every equilibrium at one point: the exact core's equilibria (s0, contact and tip "
+    "angles, energy, stability, Gibbs pinning, the large-drop apparent angle) and a discrete "
+    "minimisation with its Hessian verdict; --state F gives the fully suspended state itself.",
+    "dynamics": "Overdamped flow from F with seeded noise on a periodic chain of hairs (the "
+    "paper's Fig. 5): the final state of every hair and gap, energies, and a figure and film "
+    "with --out. Time in units of the relaxation time tau.",
+}
+
+
 def _parser():
-    ap = _Parser(prog="jaxhair", description=__doc__.splitlines()[0])
+    from jaxhair import __version__
+
+    ap = _Parser(prog="jaxhair", description=__doc__.splitlines()[0] + " " + _UNITS)
+    ap.add_argument("--version", action="version", version=f"jaxhair {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    def add(name, summary):
+        return sub.add_parser(name, help=summary, description=_HELP[name] + " " + _UNITS)
 
     def scene_args(p, need_point=False, states=("P1", "P2")):
         p.add_argument("--state", choices=states, default="P1")
@@ -651,12 +703,12 @@ def _parser():
             p.add_argument("--theta", type=float, required=True, help="Young angle [deg]")
             p.add_argument("--w", type=float, required=True, help="w = sqrt(gamma/K) L")
 
-    p = sub.add_parser("reproduce", help="write the paper's figures and their data")
+    p = add("reproduce", "write the paper's figures and their data")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_reproduce)
 
-    p = sub.add_parser("phase", help="metastability map on a (theta, w) grid with boundaries")
+    p = add("phase", "metastability map on a (theta, w) grid with boundaries")
     scene_args(p)
     p.add_argument("--grid", default="101x101", help="NTHETAxNW (default 101x101)")
     p.add_argument("--theta-min", dest="theta_min", type=float, default=30.0)
@@ -677,24 +729,24 @@ def _parser():
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_phase)
 
-    p = sub.add_parser("shape", help="draw hairs and interface at one point")
+    p = add("shape", "draw hairs and interface at one point")
     scene_args(p, need_point=True, states=("P1", "P2", "F"))
     p.add_argument("--out", required=True, help="output PNG (data beside it)")
     p.set_defaults(func=cmd_shape)
 
-    p = sub.add_parser("boundaries", help="phase boundaries solved from their equations")
+    p = add("boundaries", "phase boundaries solved from their equations")
     scene_args(p)
     p.add_argument("--w-max", dest="w_max", type=float, default=3.0)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_boundaries)
 
-    p = sub.add_parser("point", help="equilibria at one parameter point")
+    p = add("point", "equilibria at one parameter point")
     scene_args(p, need_point=True, states=("P1", "P2", "F"))
     p.add_argument("--n", type=int, default=64, help="segments per hair of the discrete check")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_point)
 
-    p = sub.add_parser("dynamics", help="overdamped flow from F on a chain of hairs (Fig. 5)")
+    p = add("dynamics", "overdamped flow from F on a chain of hairs (Fig. 5)")
     p.add_argument("--theta", type=float, required=True, help="Young angle [deg]")
     p.add_argument("--w", type=float, required=True, help="w = sqrt(gamma/K) L")
     p.add_argument("--D", type=float, default=2.0, help="hair spacing D/L (default 2)")
@@ -712,32 +764,44 @@ def _parser():
     return ap
 
 
+def check_args(args):
+    """Host-side range checks of parsed arguments (raises the command's input error, whose text
+    names the parameter and its allowed range); also used by the docs' snippet test to check a
+    documented command line without running it."""
+    _check_common(args)
+    _check_ranges(args)
+
+
+def _check_ranges(args):
+    """Ranges of the options only some subcommands have (segments, chain, grid, theta range)."""
+    if getattr(args, "n", None) is not None:
+        _require("--n", args.n, 2, 4096, "[2, 4096] segments", lo_open=False, hi_open=False)
+    if getattr(args, "hairs", None) is not None:
+        _require("--hairs", args.hairs, 2, 4096, "[2, 4096]", lo_open=False, hi_open=False)
+        _require("--seeds", args.seeds, 1, 10**5, "[1, 100000]", lo_open=False, hi_open=False)
+        _require("--seed", args.seed, 0, 2**31 - 1, "[0, 2^31 - 1]", lo_open=False)
+        _require("--noise", args.noise, 0.0, 0.5, "[0, 0.5] rad", lo_open=False, hi_open=False)
+        _require("--t-max", args.t_max, 1.0, 1e8, "[1, 1e8] tau", lo_open=False, hi_open=False)
+        if args.n > 256:
+            raise _InputError(f"--n = {args.n!r} is outside the allowed range [2, 256]")
+    if getattr(args, "w_max", None) is not None:
+        _require("--w-max", args.w_max, 0.0, math.inf, "(0, inf)")
+    if getattr(args, "chunk", None) is not None:
+        _require("--chunk", args.chunk, 1, 10**6, "[1, 1000000] rows", lo_open=False)
+    if getattr(args, "grid", None) is not None:
+        args.grid_shape = _parse_grid(args.grid)
+    if getattr(args, "theta_min", None) is not None:
+        _require("--theta-min", args.theta_min, 0.0, 180.0, "(0, 180) deg")
+        _require("--theta-max", args.theta_max, args.theta_min, 180.0, "(theta-min, 180) deg")
+
+
 def main(argv=None):
     try:
         args = _parser().parse_args(argv)
     except SystemExit as exc:  # argparse: --help (0) or a one-line usage error (2)
         return exc.code
     try:
-        _check_common(args)
-        if getattr(args, "n", None) is not None:
-            _require("--n", args.n, 2, 4096, "[2, 4096] segments", lo_open=False, hi_open=False)
-        if getattr(args, "hairs", None) is not None:
-            _require("--hairs", args.hairs, 2, 4096, "[2, 4096]", lo_open=False, hi_open=False)
-            _require("--seeds", args.seeds, 1, 10**5, "[1, 100000]", lo_open=False, hi_open=False)
-            _require("--seed", args.seed, 0, 2**31 - 1, "[0, 2^31 - 1]", lo_open=False)
-            _require("--noise", args.noise, 0.0, 0.5, "[0, 0.5] rad", lo_open=False, hi_open=False)
-            _require("--t-max", args.t_max, 1.0, 1e8, "[1, 1e8] tau", lo_open=False, hi_open=False)
-            if args.n > 256:
-                raise _InputError(f"--n = {args.n!r} is outside the allowed range [2, 256]")
-        if getattr(args, "w_max", None) is not None:
-            _require("--w-max", args.w_max, 0.0, math.inf, "(0, inf)")
-        if getattr(args, "chunk", None) is not None:
-            _require("--chunk", args.chunk, 1, 10**6, "[1, 1000000] rows", lo_open=False)
-        if getattr(args, "grid", None) is not None:
-            args.grid_shape = _parse_grid(args.grid)
-        if getattr(args, "theta_min", None) is not None:
-            _require("--theta-min", args.theta_min, 0.0, 180.0, "(0, 180) deg")
-            _require("--theta-max", args.theta_max, args.theta_min, 180.0, "(theta-min, 180) deg")
+        check_args(args)
     except _InputError as err:
         print(f"jaxhair: error: {err}", file=sys.stderr)
         return 2

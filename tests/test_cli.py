@@ -103,9 +103,30 @@ def test_point_json_keys(point_json):
     assert {"analytic", "discrete"} <= point_json.keys()
     assert len(point_json["analytic"]) >= 1
     for row in point_json["analytic"]:
-        assert row.keys() == {"s0", "alpha_deg", "psi_tip_deg", "energy", "stable", "pinned"}
-    keys = {"state", "s0", "energy", "min_eigenvalue", "converged", "iterations"}
-    assert keys <= point_json["discrete"].keys()
+        assert row.keys() == {
+            "s0",
+            "alpha_deg",
+            "psi_tip_deg",
+            "energy",
+            "apparent_angle_deg",
+            "apparent_in_range",
+            "stable",
+            "pinned",
+        }
+    keys = {"state", "s0", "energy", "apparent_angle_deg", "min_eigenvalue", "converged"}
+    assert keys | {"iterations"} <= point_json["discrete"].keys()
+
+
+def test_point_json_apparent_angle_is_the_large_drop_law(point_json):
+    # every state block's apparent angle is arccos(-1 - E/D) of its own energy (1e-9 deg: the
+    # JSON's float64 round trip), inside the range here (hydrophilic P1 minima, -D < E < 0)
+    for block in [*point_json["analytic"], point_json["discrete"]]:
+        c = -1.0 - block["energy"] / D
+        assert block["apparent_in_range"] == (-1.0 <= c <= 1.0)
+        if block["apparent_in_range"]:
+            assert abs(block["apparent_angle_deg"] - math.degrees(math.acos(c))) < 1e-9
+    dis = point_json["discrete"]
+    assert dis["apparent_in_range"] and 90.0 < dis["apparent_angle_deg"] < 180.0
 
 
 # theta_eq(s0) on one array shape for every check of this module (the point's equilibria and

@@ -36,22 +36,52 @@ def _cfg(**kw):
         min_clearance=0.02,
         penalty=5.0,
         constraint_width=0.002,
+        margin_weight=1.0,
+        apparent_weight=0.0,
+        min_margin=0.0,
+        margin_penalty=0.0,
+        max_spacing=1e6,
     )
     cfg.update(kw)
     return {k: jnp.asarray(v, float) for k, v in cfg.items()}  # as robust_suspension builds it
 
 
-def test_robust_objective_gradient_matches_finite_differences():
-    """The design objective (soft-min margin + barrier, from the P1 window) and its gradient in
-    the unconstrained design variables (log w, log D, atanh(omega/omega_max))."""
+# the robust objective, and the repellent one (apparent angle, margin constraint, spacing bound
+# active at D0 = 2 > 1.9): traced weights of one compiled program
+OBJECTIVES = {
+    "robust": {},
+    "repellent": dict(
+        margin_weight=0.0,
+        apparent_weight=1.0,
+        min_margin=8 * DEG,
+        margin_penalty=5.0,
+        max_spacing=1.999,
+        barrier_weight=0.0,
+    ),
+}
+
+
+@pytest.mark.parametrize("objective", sorted(OBJECTIVES))
+def test_window_objective_gradient_matches_finite_differences(objective):
+    """The design objectives from the P1 window (robust: soft-min margin + barrier; repellent:
+    the P1's apparent angle with its margin and spacing constraints) and their gradients in the
+    unconstrained design variables (log w, log D, atanh(omega/omega_max))."""
+    cfg = _cfg(**OBJECTIVES[objective])
 
     def vg(u):
         zero = jnp.asarray(0.0, float)
         th = jnp.asarray(70 * DEG)
-        return ds._robust_value_and_grad(u, th, zero, zero, _cfg(), three_d=False, n_scan=64)
+        return ds._robust_value_and_grad(u, th, zero, zero, cfg, three_d=False, n_scan=64)
 
     val, g, win = vg(U0)
     assert bool(win.exists) and int(win.lo_kind) == 1 and int(win.hi_kind) == 0  # depinning
+    # the window's P1 energy and apparent angle against the exact core at its s0 (1e-10: the
+    # root's accuracy times dF/ds0 = 0 there, plus rounding)
+    w, D, om = ds._to_design(U0, 30 * DEG, 1.0)
+    p = jh.HairParams(theta=jnp.asarray(70 * DEG), w=w, D=D, omega=om)
+    e_core = float(jh.analytic.free_energy(SC, p, win.s_star))
+    assert abs(float(win.energy) - e_core) < 1e-10
+    assert abs(math.cos(float(win.apparent_angle)) - (-1.0 - e_core / float(D))) < 1e-10
     h = 1e-5
     fd = [
         (float(vg(U0.at[k].add(h))[0]) - float(vg(U0.at[k].add(-h))[0])) / (2 * h) for k in range(3)
@@ -111,6 +141,20 @@ def test_short_robust_run_improves_and_verifies():
     assert rs.verified, rs.verification
     assert rs.verification["discrete_ok"] and rs.verification["discrete_theta_shift"] < 0.25 * DEG
     assert rs.L == pytest.approx(rs.w * 1e-3) and rs.spacing == pytest.approx(rs.D * rs.w * 1e-3)
+
+
+def test_short_repellent_run_raises_the_apparent_angle_and_verifies():
+    """The most water-repellent P1 on a hydrophilic material (theta_Y = 70 deg): a few Adam steps
+    raise the large-drop apparent angle of the P1, keeping its margin, and the fresh forward
+    solves confirm that P1 (analytic and discrete, as for the robust design)."""
+    rs = ds.most_repellent(70 * DEG, n_steps=5, learning_rate=0.05)
+    app = rs.path["apparent_angle"]
+    assert app[-1] > app[0] + 3 * DEG, app
+    assert rs.window.apparent_angle > app[0] and rs.window.margin > 2 * DEG - 0.5 * DEG
+    assert rs.verified, rs.verification
+    # the verified discrete P1's energy gives the same apparent angle to its O(h^2) (N = 128)
+    e_d = rs.verification["discrete_energy"]
+    assert abs(math.acos(-1.0 - e_d / rs.D) - float(rs.window.apparent_angle)) < 0.05 * DEG
 
 
 def test_most_hydrophilic_results():

@@ -39,6 +39,9 @@ jaxhair.implicit)
   barrier P1 -> C and the clearance between neighbouring hairs.
 * :func:`robust_suspension` -- optax (Adam) maximisation of the margin (plus an optional barrier
   term) over hair length (w = L/lambda), spacing D and tilt omega.
+* :func:`most_repellent` -- optax maximisation of the P1's large-drop apparent angle
+  (cos theta* = -1 - E_P1/D, :mod:`jaxhair.apparent`) over w, D and tilt on a (hydrophilic)
+  material, keeping a margin to the P1 window's boundaries.
 * :func:`most_hydrophilic` -- optax minimisation of the cusp Young angle (the lowest theta_Y with a
   metastable P1) over D and tilt, subject to neighbouring hairs not touching, 2D and 3D.
 * :func:`cusp_point` -- the cusp for any tilt, 2D or 3D (depinning at s0 = 0).
@@ -91,6 +94,7 @@ from jaxhair.design.optimise import (  # noqa: F401 (old import paths of private
     _robust_value_and_grad,
     _to_design,
     most_hydrophilic,
+    most_repellent,
     robust_suspension,
 )
 from jaxhair.design.sensitivity import (  # noqa: F401 (old import paths of private names too)
@@ -151,6 +155,7 @@ __all__ = [
     "equilibrium_sensitivity",
     "hair_clearance",
     "most_hydrophilic",
+    "most_repellent",
     "p1_window",
     "robust_suspension",
 ]

@@ -37,6 +37,7 @@ __all__ = [
     "HydrophilicDesign",
     "RobustDesign",
     "most_hydrophilic",
+    "most_repellent",
     "robust_suspension",
 ]
 
@@ -86,6 +87,15 @@ class RobustConfig(_Config):
         min_clearance: smallest clearance between neighbouring hairs [L], >= 0.
         penalty: largest slope of the clearance penalty [rad per L], >= 0.
         constraint_width: width of the softplus constraint [L], > 0.
+        margin_weight: weight of the margin [1], >= 0 (1 for :func:`robust_suspension`, 0 for
+            :func:`most_repellent`).
+        apparent_weight: weight of the P1's large-drop apparent angle [1], >= 0 (0 for
+            :func:`robust_suspension`, 1 for :func:`most_repellent`).
+        min_margin: smallest margin the design must keep [rad], >= 0 (a soft constraint of
+            width ``tau``, slope at most ``margin_penalty``).
+        margin_penalty: largest slope of the margin constraint [1], >= 0 (0: no constraint).
+        max_spacing: largest spacing D [L], > 0 (a soft constraint of width
+            ``constraint_width`` and slope at most ``penalty``; the default 1e6 is none).
     """
 
     omega_max: jax.Array = 30 * DEG
@@ -95,6 +105,11 @@ class RobustConfig(_Config):
     min_clearance: jax.Array = 0.02
     penalty: jax.Array = 5.0
     constraint_width: jax.Array = 0.002
+    margin_weight: jax.Array = 1.0
+    apparent_weight: jax.Array = 0.0
+    min_margin: jax.Array = 0.0
+    margin_penalty: jax.Array = 0.0
+    max_spacing: jax.Array = 1e6
 
     _RANGES = {
         "omega_max": (0.0, math.pi / 2, "(0, pi/2) rad", False),
@@ -104,6 +119,11 @@ class RobustConfig(_Config):
         "min_clearance": (0.0, math.inf, "[0, inf) L", True),
         "penalty": (0.0, math.inf, "[0, inf)", True),
         "constraint_width": (0.0, math.inf, "(0, inf) L", False),
+        "margin_weight": (0.0, math.inf, "[0, inf)", True),
+        "apparent_weight": (0.0, math.inf, "[0, inf)", True),
+        "min_margin": (0.0, math.pi, "[0, pi) rad", True),
+        "margin_penalty": (0.0, math.inf, "[0, inf)", True),
+        "max_spacing": (0.0, math.inf, "(0, inf) L", False),
     }
 
 
@@ -162,9 +182,10 @@ class RobustDesign(NamedTuple):
         L, spacing: hair length and spacing [m] for the given elastocapillary length (None if
             none was given): L = w lambda, spacing = D L.
         window: :class:`P1Window` at the optimum.
-        objective: final objective (margin + barrier_weight * barrier - penalty) [rad].
+        objective: final objective (margin + barrier_weight * barrier - penalty; for
+            :func:`most_repellent` theta* - penalties) [rad].
         path: dict of numpy arrays per step: ``w, D, omega, objective, margin, barrier, theta_lo,
-            theta_hi, clearance`` (step 0 is the initial design).
+            theta_hi, clearance, energy, apparent_angle`` (step 0 is the initial design).
         verification: :class:`jaxhair.design.WindowVerification` (a read-only mapping with
             ``.ok``; empty with ``verify=False``) from a fresh analytic forward solve at the
             optimum: equilibria at
@@ -201,6 +222,13 @@ def _clearance_penalty(clearance, cfg):
     return cfg["penalty"] * eps * jax.nn.softplus((cfg["min_clearance"] - clearance) / eps)
 
 
+def _margin_penalty(margin, cfg):
+    """Soft constraint margin >= min_margin: ``margin_penalty * tau * softplus((min_margin -
+    margin) / tau)`` [rad], zero for ``margin_penalty = 0`` (the robust objective)."""
+    tau = cfg["tau"]
+    return cfg["margin_penalty"] * tau * jax.nn.softplus((cfg["min_margin"] - margin) / tau)
+
+
 def _to_design(u, omega_max, tilt):
     """(w, D, omega) from the unconstrained variables; ``tilt`` is 1.0 or 0.0 (traced, so tilted
     and vertical designs share one compiled objective)."""
@@ -219,9 +247,14 @@ def _robust_value_and_grad(u, theta_y, a, a_over_L, cfg, *, three_d, n_scan):
     def loss(u):
         w, D, om = _to_design(u, cfg["omega_max"], cfg["tilt"])
         win = _window_scalar(three_d, n_scan, theta_y, w, D, om, a, a_over_L, cfg["tau"])
-        pen = _clearance_penalty(win.clearance, cfg)
-        obj = win.margin + cfg["barrier_weight"] * win.barrier - pen
-        return -obj, win
+        pen = _clearance_penalty(win.clearance, cfg) + _margin_penalty(win.margin, cfg)
+        eps = cfg["constraint_width"]
+        pen = pen + cfg["penalty"] * eps * jax.nn.softplus((D - cfg["max_spacing"]) / eps)
+        obj = cfg["margin_weight"] * win.margin + cfg["barrier_weight"] * win.barrier - pen
+        # the apparent angle is NaN where the P1 does not exist: there the margin (negative, a
+        # distance to the window) and its constraint lead back, and the angle adds nothing
+        app = jnp.where(win.exists, win.apparent_angle, 0.0)
+        return -(obj + cfg["apparent_weight"] * app), win
 
     (val, win), g = jax.value_and_grad(loss, has_aux=True)(u)
     return val, g, win
@@ -268,9 +301,6 @@ def robust_suspension(
 
     Returns a :class:`RobustDesign` with the path and a fresh analytic and discrete verification.
     """
-    theta_y = float(theta_y)
-    if not 0.0 < theta_y < math.pi:
-        raise ValueError(f"theta_y = {theta_y!r} is outside the allowed range (0, pi) rad")
     cfg = RobustConfig(
         omega_max=omega_max,
         tilt=1.0 if tilt else 0.0,
@@ -280,27 +310,131 @@ def robust_suspension(
         penalty=penalty,
         constraint_width=constraint_width,
     )
+    return _window_design(
+        theta_y, cfg, elastocapillary_length, three_d, a_over_dy, a_over_L, init, tilt,
+        n_steps, learning_rate, n_scan, verify, feasible=lambda win: True,
+    )  # fmt: skip
+
+
+def most_repellent(
+    theta_y,
+    elastocapillary_length=None,
+    *,
+    min_margin=2 * DEG,
+    max_spacing=4.0,
+    three_d=False,
+    a_over_dy=0.0,
+    a_over_L=0.0,
+    init=(1.5, 2.0, 0.0),
+    tilt=True,
+    omega_max=30 * DEG,
+    tau=0.5 * DEG,
+    margin_penalty=5.0,
+    min_clearance=0.02,
+    penalty=5.0,
+    constraint_width=0.002,
+    n_steps=120,
+    learning_rate=0.03,
+    n_scan=64,
+    verify=True,
+) -> RobustDesign:
+    """The most water-repellent metastable P1 on a material of Young angle ``theta_y`` [rad]
+    (typically hydrophilic, theta_y < 90 deg): maximise the large-drop apparent angle theta* of
+    its P1 (cos theta* = -1 - E_P1 / D, :func:`jaxhair.apparent.apparent_angle`; E_P1 the P1's
+    energy per hair relative to F, :class:`P1Window`'s ``energy``) over hair length, spacing and
+    tilt, keeping the P1 metastable with a margin of at least ``min_margin`` [rad] to the nearest
+    boundary of its window (so that a drop placed on the surface finds that P1, not C) and the
+    spacing at most ``max_spacing`` [L].
+
+    Objective (maximised)::
+
+        theta* - margin_penalty * tau * softplus((min_margin - margin) / tau)
+               - penalty * width * softplus((min_clearance - clearance) / width)
+               - penalty * width * softplus((D - max_spacing) / width)
+
+    The spacing bound is needed: E_P1 stays finite as the hairs thin out, so cos theta* =
+    -1 - E_P1/D -> -1 and theta* -> 180 deg as D grows (Cassie-Baxter's vanishing solid
+    fraction; measured: an unbounded run at theta_Y = 70 deg drifts from D = 2 to D = 7.4 in 60
+    steps, theta* 140 -> 167 deg). What bounds D on a real surface is the drop's sag between
+    hairs (a drop of radius R sags ~D^2 / (8 R) into each gap, a Laplace-pressure effect this
+    zero-pressure objective does not contain): choose ``max_spacing`` from it.
+
+    (the objective of :func:`robust_suspension` with ``margin_weight = 0``,
+    ``apparent_weight = 1``: one compiled program serves both). Where the P1 does not exist
+    (margin < 0) theta* is left out and the margin's penalty leads back into the window. The
+    trade-off: theta* grows as E_P1 -> 0 (the interface held high, s0 -> 1), which is the
+    P1 -> F fold, so the optimum rides ``min_margin`` below the fold (or at the clearance bound).
+    Same variables, loop and verification as :func:`robust_suspension`; the best design met along
+    the path whose margin is within ``tau`` of ``min_margin`` is returned (if none, the best one
+    overall, and ``verified`` says whether its P1 holds). ``RobustDesign.window.apparent_angle``
+    is the result; ``path['apparent_angle']`` its history.
+    """
+    cfg = RobustConfig(
+        omega_max=omega_max,
+        tilt=1.0 if tilt else 0.0,
+        tau=tau,
+        barrier_weight=0.0,
+        min_clearance=min_clearance,
+        penalty=penalty,
+        constraint_width=constraint_width,
+        margin_weight=0.0,
+        apparent_weight=1.0,
+        min_margin=min_margin,
+        margin_penalty=margin_penalty,
+        max_spacing=max_spacing,
+    )
+
+    def feasible(win):
+        return bool(win.exists) and float(win.margin) >= float(min_margin) - float(tau)
+
+    return _window_design(
+        theta_y, cfg, elastocapillary_length, three_d, a_over_dy, a_over_L, init, tilt,
+        n_steps, learning_rate, n_scan, verify, feasible=feasible,
+    )  # fmt: skip
+
+
+_PATH_KEYS = (
+    "w",
+    "D",
+    "omega",
+    "objective",
+    "margin",
+    "barrier",
+    "theta_lo",
+    "theta_hi",
+    "clearance",
+    "energy",
+    "apparent_angle",
+)
+
+
+def _window_design(
+    theta_y, cfg, elastocapillary_length, three_d, a_over_dy, a_over_L, init, tilt,
+    n_steps, learning_rate, n_scan, verify, *, feasible,
+) -> RobustDesign:  # fmt: skip
+    """The Adam loop of the window objectives (:func:`robust_suspension`,
+    :func:`most_repellent`): the best design met, feasible ones (``feasible(window)``) first,
+    then its verification."""
+    theta_y = float(theta_y)
+    if not 0.0 < theta_y < math.pi:
+        raise ValueError(f"theta_y = {theta_y!r} is outside the allowed range (0, pi) rad")
+    omega_max = float(cfg.omega_max)
     cfg = _as_arrays(cfg)
     a = jnp.asarray(a_over_dy, float)
     aL = jnp.asarray(a_over_L, float)
     u = _from_design(*init, omega_max) if tilt else _from_design(init[0], init[1], 0.0, omega_max)
-    keys = (
-        "w",
-        "D",
-        "omega",
-        "objective",
-        "margin",
-        "barrier",
-        "theta_lo",
-        "theta_hi",
-        "clearance",
-    )
     kw = dict(three_d=three_d, n_scan=n_scan)
 
     def record(u, val, win):
         w, D, om = (float(x) for x in _to_design(u, omega_max, cfg.tilt))
         rec = (w, D, om, -float(val), float(win.margin), float(win.barrier))
-        return rec + (float(win.theta_lo), float(win.theta_hi), float(win.clearance))
+        rec = rec + (float(win.theta_lo), float(win.theta_hi), float(win.clearance))
+        return rec + (float(win.energy), float(win.apparent_angle))
+
+    def score(val, win):
+        if not np.isfinite(float(val)):
+            return None
+        return (feasible(win), -float(val))
 
     best, rows = _adam_best(
         lambda u: _robust_value_and_grad(u, jnp.asarray(theta_y), a, aL, cfg, **kw),
@@ -308,11 +442,11 @@ def robust_suspension(
         n_steps,
         learning_rate,
         record,
-        lambda val, win: -float(val) if np.isfinite(float(val)) else None,
+        score,
     )
-    obj, u, _, win = best
+    (_, obj), u, _, win = best
     w, D, om = (float(x) for x in _to_design(u, omega_max, cfg.tilt))
-    path = {k: np.asarray(v) for k, v in zip(keys, zip(*rows, strict=True), strict=True)}
+    path = {k: np.asarray(v) for k, v in zip(_PATH_KEYS, zip(*rows, strict=True), strict=True)}
     ver = WindowVerification({})
     if verify:
         ver = _verify_window(three_d, theta_y, w, D, om, float(a), float(aL), win)

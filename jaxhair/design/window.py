@@ -9,7 +9,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jaxhair import analytic
+from jaxhair import analytic, apparent
 from jaxhair.design._common import (
     _FD_STEP,
     DEG,
@@ -61,6 +61,11 @@ class P1Window(NamedTuple):
             theta there), so this is the maximum of F between P1 and where the reduced path
             reaches C (s0 = 0, or the depinning point, past which nothing holds the interface).
         clearance: :func:`hair_clearance` at s_star (tip of hair n to hair n+1, less 2a/L).
+        energy: F(s_star), the P1's free energy per hair relative to F [gamma L; gamma Dy L in
+            3D] (NaN where the P1 does not exist).
+        apparent_angle: the large-drop apparent angle of that P1 [rad],
+            cos = -1 - energy / D (:func:`jaxhair.apparent.apparent_angle`, clamped to [0, pi];
+            NaN where the P1 does not exist).
     """
 
     theta_lo: jax.Array
@@ -76,6 +81,8 @@ class P1Window(NamedTuple):
     margin: jax.Array
     barrier: jax.Array
     clearance: jax.Array
+    energy: jax.Array
+    apparent_angle: jax.Array
 
 
 def _window_scalar(three_d, n_scan, theta_y, w, D, omega, a, a_over_L, tau):
@@ -186,6 +193,10 @@ def _window_scalar(three_d, n_scan, theta_y, w, D, omega, a, a_over_L, tau):
     )
     f_lo = f[1] + sg(jnp.cos(ths) - jnp.cos(t_l[1])) * (s_lo_l - s_lo)
     barrier = jnp.where(exists, f_lo - f[0], 0.0)
+    # F(s_star) is stationary in s0 (dF/ds0 = cos theta - cos theta_eq = 0): f[0] needs no
+    # re-attachment for its first derivatives
+    energy = jnp.where(exists, f[0], jnp.nan)
+    theta_app = jnp.where(exists, apparent.apparent_angle(f[0], D).theta_app, jnp.nan)
     clearance = D - (x_l[0] + dx_star * d_star) - 2.0 * a_over_L
     return P1Window(
         theta_lo=theta_lo,
@@ -201,6 +212,8 @@ def _window_scalar(three_d, n_scan, theta_y, w, D, omega, a, a_over_L, tau):
         margin=margin,
         barrier=barrier,
         clearance=clearance,
+        energy=energy,
+        apparent_angle=theta_app,
     )
 
 
