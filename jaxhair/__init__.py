@@ -10,6 +10,7 @@ import importlib
 
 from jaxhair import (
     analytic,
+    apparent,
     batching,
     boundaries,
     chain,
@@ -53,6 +54,7 @@ from jaxhair.analytic import (
     theta_eq,
     unzipped_energy,
 )
+from jaxhair.apparent import ApparentAngle, apparent_angle
 from jaxhair.boundaries import (
     Curve,
     collapse_curve,
@@ -94,6 +96,7 @@ __all__ = [
     "RESULTS",
     "STATES",
     "AnalyticVerdict",
+    "ApparentAngle",
     "Classification",
     "Curve",
     "Equilibria",
@@ -111,6 +114,8 @@ __all__ = [
     "analytic",
     "analytic_verdict_grid",
     "anti_cassie_angle",
+    "apparent",
+    "apparent_angle",
     "batching",
     "boundaries",
     "buckling_w",

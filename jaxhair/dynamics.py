@@ -1,7 +1,7 @@
 """How states form: overdamped dynamics of a periodic chain of hairs started from F (the question
 of the paper's Fig. 5), integrated with diffrax.
 
-Energy: :mod:`jaxhair.chain_energy` (M hairs, N segments each, every gap with its own contact on
+Energy: :mod:`jaxhair.chain.fixed_mesh` (M hairs, N segments each, every gap with its own contact on
 each of its two hairs, flooding). Units: lengths L, energies gamma L (whole chain), time tau.
 
 Dynamics (a gradient flow, stated mobility). With E the chain energy,
@@ -52,8 +52,8 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
-from jaxhair import chain_energy as ce
-from jaxhair.chain_energy import ChainState
+from jaxhair.chain import fixed_mesh as ce
+from jaxhair.chain.fixed_mesh import ChainState
 from jaxhair.params import HairParams
 
 __all__ = [
@@ -118,7 +118,7 @@ class Flow(NamedTuple):
     """State of one (or, with leading axes, a batch of) flows.
 
     Attributes:
-        state: :class:`jaxhair.chain_energy.ChainState`.
+        state: :class:`jaxhair.chain.fixed_mesh.ChainState`.
         flooded: (M,) bool, flooded gaps.
         t: time reached [tau].
         done: stopped at a steady state.
@@ -336,9 +336,10 @@ def domains(labels) -> int:
 
 
 def _free_mask(state: ChainState, flooded, tip_tol):
-    """Free variables of a final state, flattened like :func:`chain_energy.flat_state`: all
-    curvatures; contacts of dry gaps strictly below the tip (a contact at the tip is a strongly
-    active bound where pinned, with da = 0 in the critical cone)."""
+    """Free variables of a final state, flattened like
+    :func:`jaxhair.chain.fixed_mesh.flat_state`: all curvatures; contacts of dry gaps strictly
+    below the tip (a contact at the tip is a strongly active bound where pinned, with da = 0 in
+    the critical cone)."""
     fa = ~flooded & (state.a < 1.0 - tip_tol)
     fb = ~flooded & (state.b < 1.0 - tip_tol)
     return jnp.concatenate([jnp.ones(state.q.size, bool), fa, fb])

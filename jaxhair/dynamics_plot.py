@@ -14,9 +14,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from PIL import Image  # noqa: E402  (Pillow: a dependency of matplotlib)
 
-from jaxhair import chain_energy as ce  # noqa: E402
 from jaxhair import dynamics as dy  # noqa: E402
 from jaxhair import figures  # noqa: E402
+from jaxhair.chain import fixed_mesh as ce  # noqa: E402
 from jaxhair.params import HairParams  # noqa: E402
 
 __all__ = ["chain_points", "draw_chain", "fig5", "plot_final_chains", "write_film"]

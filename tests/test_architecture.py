@@ -31,6 +31,7 @@ LAYERS = {
     "closed_forms": 2,
     "elastica": 2,
     "laplace": 2,  # exact F state under pressure (elliptic functions, roots)
+    "apparent": 2,  # a large drop's apparent angle on a periodic state (generalised Cassie-Baxter)
     # 3: the exact core
     "analytic": 3,
     # its Newton fast path
@@ -39,9 +40,10 @@ LAYERS = {
     "boundaries": 4,
     "verdicts": 4,
     "discrete": 4,
-    # 5: models built on both; the chain energy of the dynamics (per-gap contacts, flooding)
+    # 5: models built on both: the chain package (periodic cells and their Bloch stability; the
+    # chain energy of the dynamics, chain.fixed_mesh: per-gap contacts, flooding)
     "chain": 5,
-    "chain_energy": 5,
+    "chain_energy": 6,  # the old import path of chain.fixed_mesh (a re-export)
     "hessian": 5,  # the discrete energy's exact Hessian by its structure, O(N) solves
     # 6: the minimiser
     "minimise": 6,

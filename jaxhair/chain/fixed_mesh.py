@@ -1,6 +1,6 @@
 """The free energy of a periodic chain of M hairs in which every contact moves on its own and
 every gap can flood: the one energy behind :mod:`jaxhair.dynamics` (the flow), its minimiser
-check and its Hessian test.
+check and its Hessian test (old import path :mod:`jaxhair.chain_energy`).
 
 Model (2D; lengths in L, energies in gamma L for the whole chain, angles in rad; PHYSICS.md
 conventions). Hair n = 0 .. M-1 is rooted at (n D, 0) and clamped at psi_n(0) = Omega; the chain
