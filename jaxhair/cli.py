@@ -139,6 +139,8 @@ def _pressure_lines(args, out):
 
 
 def cmd_boundaries(args):
+    """`jaxhair boundaries`: the phase boundaries as JSON (or a summary), under pressure the exact
+    F lines."""
     from jaxhair.figures import phase_boundaries
 
     data = phase_boundaries(
@@ -306,6 +308,7 @@ def _u_point(args, p, n_segments):
 
 
 def cmd_point(args):
+    """`jaxhair point`: the exact equilibria and a discrete check at one point, as JSON."""
     import dataclasses
     from concurrent.futures import ThreadPoolExecutor
 
@@ -395,6 +398,7 @@ def _parse_grid(text):
 
 
 def cmd_phase(args):
+    """`jaxhair phase`: a metastability map with its boundaries, as a PNG and its data."""
     import shutil
     from concurrent.futures import ThreadPoolExecutor
 
@@ -515,6 +519,7 @@ def cmd_phase(args):
 
 
 def cmd_shape(args):
+    """`jaxhair shape`: the hairs and interface of the equilibria at one point, as a PNG."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -558,6 +563,7 @@ def cmd_shape(args):
 
 
 def cmd_reproduce(args):
+    """`jaxhair reproduce`: the paper's figures and their data (jaxhair.reproduce)."""
     from jaxhair.reproduce import reproduce
 
     t0 = time.perf_counter()
@@ -796,6 +802,8 @@ def _check_ranges(args):
 
 
 def main(argv=None):
+    """The `jaxhair` command (``argv`` defaults to sys.argv): the exit status, 2 with one line
+    on stderr for bad input."""
     try:
         args = _parser().parse_args(argv)
     except SystemExit as exc:  # argparse: --help (0) or a one-line usage error (2)

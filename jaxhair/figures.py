@@ -43,6 +43,8 @@ def free_energy_curves(theta_deg, ws=FIG3_WS, D=2.0, n_s0=201):
 
 
 def plot_free_energy_curves(ax, data, theta_deg):
+    """Draw F(s0) for each w of ``data`` (pinned parts solid, paper Fig. 3) on ``ax`` at the
+    contact angle ``theta_deg`` [deg]."""
     for i, (w, colour) in enumerate(zip(data["w"], FIG3_COLOURS, strict=False)):
         e, pin = data["energy"][i], data["pinned"][i]
         ax.plot(data["s0"], np.where(pin, e, np.nan), color=colour, label=f"w = {w:.3g}")
@@ -140,6 +142,8 @@ _STYLE = {
 
 
 def plot_phase_boundaries(ax, data, *, colour=None, label_prefix="", annotate=True):
+    """Draw the boundary curves of ``data["curves"]`` (theta [deg] against w) on ``ax``, with
+    the critical point and cusp marked where ``annotate``."""
     for name, pts in data["curves"].items():
         if len(pts) == 0:
             continue

@@ -234,7 +234,7 @@ def f_solution(w, P, D, omega=0.0) -> FSolution:
 
 
 def psi_profile(s, w, P, D, omega=0.0):
-    """psi(s) of the exact compressed F hair (P > 0) at arc lengths ``s`` in [0, 1] [rad]:
+    """psi(s) of the exact compressed F hair (P > 0) [rad] at arc lengths ``s`` in [0, 1]:
     ``2 sign arcsin(k sn(lam s + K - lam | k^2))``. Scalar parameters, array ``s``."""
     psi_l = psi_tip(w, P, D, omega)
     lam = load_parameter(w, P, D)

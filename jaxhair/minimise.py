@@ -479,7 +479,8 @@ def work_queue(n_points: int, slots: int, chunk: int, start, step, done, record,
 
     Args:
         n_points: B, the points to solve (indices 0 .. B-1).
-        slots, chunk: W slots, K steps between two refills.
+        slots: W, the points solved side by side.
+        chunk: K, the solver steps between two refills.
         start: ``idx (W,) -> state``, the solver state of slots starting points ``idx``.
         step: ``state -> state``, one solver step of every slot.
         done: ``state -> (W,) bool``, the slots whose point has finished.

@@ -129,6 +129,8 @@ class Stability(NamedTuple):
 
 
 def _contacts_ok(x_cell, spec: ChainSpec):
+    """Whether every free contact of the cell lies strictly inside its interval (0 < lower <
+    upper < 1 on each hair): the domain on which the moving-node mesh is defined."""
     ok = jnp.ones((), bool)
     for lay in spec.layouts:
         vals = [x_cell[lay.offset + i] for i in range(len(lay.free))]

@@ -67,8 +67,8 @@ class ChainState(NamedTuple):
     Attributes:
         q: (M, N) scaled curvatures q_{n,i} = (psi_{n,i+1} - psi_{n,i}) / sqrt(h), h = 1/N
             [rad / sqrt(L)].
-        a: (M,) contact of gap n on hair n (its right side), arc length in [0, 1] [L].
-        b: (M,) contact of gap n on hair n + 1 (its left side), arc length in [0, 1] [L].
+        a: (M,) contact of gap n on hair n (its right side), arc length [L] in [0, 1].
+        b: (M,) contact of gap n on hair n + 1 (its left side), arc length [L] in [0, 1].
     """
 
     q: jax.Array
