@@ -96,12 +96,14 @@ fig.savefig(f"{FIG}/quickstart_phase.png", dpi=110)
 #
 # ## One derivative
 #
-# The exact core is differentiable in every input. The energy at fixed s0 by plain autodiff, and
-# the equilibrium's own derivatives by the implicit function theorem:
+# The exact core is differentiable in every input. The energy at fixed s0 by plain autodiff;
+# the equilibrium's own derivative by the implicit function theorem: s0(theta) solves
+# theta_eq(s0) = theta, so d s0 / d theta = 1 / (d theta_eq / d s0), positive on a stable
+# branch (eq. stabilityYoung). `jaxhair.design.equilibrium_sensitivity` does this for every
+# equilibrium and every input at once, with fold flags.
 
 # %%
 dF_dw = jax.grad(lambda w: jh.free_energy(scene, jh.HairParams(p.theta, w, 2.0), s_star))(1.5)
 print(f"dF/dw at fixed s0: {float(dF_dw):+.6f}")
-sens = jh.design.equilibrium_sensitivity(scene, p)
-j = int(np.nanargmin(np.abs(np.asarray(sens.s0) - s_star)))
-print(f"d s0 / d theta_Y = {float(sens.ds0_dtheta[j]):+.5f} per rad")
+slope = jax.grad(lambda s: jh.theta_eq(scene, p, s))(s_star)
+print(f"d theta_eq / d s0 = {float(slope):+.4f} rad: d s0 / d theta_Y = {1 / float(slope):+.5f}")
