@@ -8,16 +8,28 @@
   process's memory-map count stays far below the kernel's `vm.max_map_count` over the whole
   suite; programs needed again come back from the persistent cache;
 - faulthandler dumps every thread's stack on a crash, and pytest-timeout (configured in
-  pyproject.toml) fails a hung test with its stack instead of eating CI's time.
+  pyproject.toml) fails a hung test with its stack instead of eating CI's time;
+- XLA:CPU's LLVM backend at optimisation level 1 (``--xla_backend_optimization_level=1`` in
+  ``XLA_FLAGS``, unless the caller names a level; subprocesses of the tests inherit it): the
+  suite is compile-bound, and the level cut its CPU time by ~25 % (measured on test_pressure.py
+  + test_laplace.py: 127 -> 95 CPU s, test_dynamics.py 79 -> 60 s at level 0; benchmarks/
+  TESTSUITE.md). It changes how XLA's generated code is optimised, not what it computes (IEEE
+  arithmetic at every level, no fast-math); the library's own settings are untouched.
 """
 
 import faulthandler
 import gc
+import os
 
-import jax
-import pytest
+if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
+    os.environ["XLA_FLAGS"] = (
+        os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=1"
+    ).strip()
 
-from jaxhair import runtime
+import jax  # noqa: E402
+import pytest  # noqa: E402
+
+from jaxhair import runtime  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 runtime.configure()

@@ -174,3 +174,27 @@ def liquid_interface_energy(hairs, gaps, D, P, n_arc=20001):
     x, z = np.asarray(px), np.asarray(pz)
     area = 0.5 * abs(np.sum(x * np.roll(z, -1) - np.roll(x, -1) * z))
     return arcs - P * area
+
+
+# One compiled analytic.equilibria for the tilted P1 scene's small checks across files
+# (tests/test_analytic.py, tests/test_dynamics.py): rows padded to this batch (the persistent
+# compilation cache then serves whichever file runs second, on either worker).
+P1T_EQ_BATCH = 9
+
+
+def p1_tilted_equilibria(rows):
+    """analytic.equilibria of ``Scene("P1", tilted=True)`` at ``rows`` (theta, w, D, omega),
+    at most P1T_EQ_BATCH of them (padded with the first row), as numpy: a list of per-row
+    Equilibria."""
+    import jax.numpy as jnp
+
+    import jaxhair as jh
+
+    rows = np.atleast_2d(np.asarray(rows, float))
+    n = rows.shape[0]
+    if n > P1T_EQ_BATCH or rows.shape[1] != 4:
+        raise ValueError(f"takes <= {P1T_EQ_BATCH} rows of 4 columns, got {rows.shape}")
+    padded = np.concatenate([rows, np.repeat(rows[:1], P1T_EQ_BATCH - n, axis=0)])
+    p = jh.HairParams(*(jnp.asarray(padded[:, i]) for i in range(4)))
+    eq = jax.tree_util.tree_map(np.asarray, jh.equilibria(jh.Scene("P1", tilted=True), p))
+    return [jax.tree_util.tree_map(lambda a, i=i: a[i], eq) for i in range(n)]

@@ -10,7 +10,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import assert_close, assert_loop_vmap_jit_agree, core_rows, observed_order
+from helpers import (
+    assert_close,
+    assert_loop_vmap_jit_agree,
+    core_rows,
+    observed_order,
+    p1_tilted_equilibria,
+)
 
 import jaxhair as jh
 from jaxhair import analytic as an
@@ -51,14 +57,20 @@ def test_free_energy_matches_independent_discretisation(state, s0, w, D, omega):
     coarse = ref.minimise_fixed_s0(state, s0, w, D, theta, omega=omega, n=128)
     fine = ref.minimise_fixed_s0(state, s0, w, D, theta, omega=omega, n=256)
     scene = _scene(state, omega)
-    p = jh.HairParams(theta=theta, w=w, D=D, omega=omega)
-    sh = jh.shape_fixed_s0(scene, p, s0)
-    assert bool(sh.ok)
+    # w and s0 as arrays of shape (3,) (the point three times): the same compiled shape solve
+    # and free energy as test_suspended_end_has_zero_energy's (a scalar call compiles its own)
+    # (numpy-built: jnp.full of a Python float is weakly typed, another program)
+    three = lambda x: jnp.asarray(np.full(3, x))  # noqa: E731
+    p = jh.HairParams(theta=theta, w=three(w), D=D, omega=omega)
+    sh = jh.shape_fixed_s0(scene, p, three(s0))
+    assert np.all(np.asarray(sh.ok))
+    F = np.asarray(jh.free_energy(scene, p, three(s0)))
+    assert np.all(F == F[0]) and np.all(np.asarray(sh.alpha) == np.asarray(sh.alpha)[0])
     for name, exact in [
-        ("energy", jh.free_energy(scene, p, s0)),
-        ("alpha", sh.alpha),
-        ("psi_tip", sh.psi_tip),
-        ("psi0", sh.psi0),
+        ("energy", F[0]),
+        ("alpha", sh.alpha[0]),
+        ("psi_tip", sh.psi_tip[0]),
+        ("psi0", sh.psi0[0]),
     ]:
         extrapolated = ref.richardson(coarse[name], fine[name])
         assert_close(exact, extrapolated, atol=1e-8, what=f"{name} at {state, s0, w, D, omega}")
@@ -209,14 +221,10 @@ _P1_EQ_ROWS = {
 
 @pytest.fixture(scope="module")
 def p1_equilibria():
-    """name -> the Equilibria of that row (numpy), from one call."""
+    """name -> the Equilibria of that row (numpy), from one call (tests/helpers.py's
+    p1_tilted_equilibria: the program tests/test_dynamics.py uses too)."""
     rows = np.array(list(_P1_EQ_ROWS.values()))
-    p = jh.HairParams(*(jnp.asarray(rows[:, i]) for i in range(4)))
-    eq = jh.equilibria(jh.Scene("P1", tilted=True), p)
-    eq = jax.tree_util.tree_map(np.asarray, eq)
-    return {
-        name: jax.tree_util.tree_map(lambda a, i=i: a[i], eq) for i, name in enumerate(_P1_EQ_ROWS)
-    }
+    return dict(zip(_P1_EQ_ROWS, p1_tilted_equilibria(rows), strict=True))
 
 
 def test_rigid_inclined_is_small_w_limit_of_p1_plus(p1_equilibria):

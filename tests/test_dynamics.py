@@ -12,6 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import scipy.optimize as so
+from helpers import p1_tilted_equilibria
 
 from jaxhair import analytic, discrete
 from jaxhair import chain_energy as ce
@@ -37,6 +38,14 @@ def _one(params: HairParams, i):
             for v in (params.theta, params.w, params.D, params.omega, params.a_over_dy)
         ]
     )
+
+
+def _singlet_equilibria(params: HairParams):
+    """analytic.equilibria of the tilted singlet at each point of a batch (its 2D scene: a/Dy
+    does not enter), through tests/helpers.py's p1_tilted_equilibria: one compiled program,
+    the one tests/test_analytic.py compiles (the persistent cache serves the second file)."""
+    rows = np.stack([np.asarray(v) for v in (params.theta, params.w, params.D, params.omega)], 1)
+    return p1_tilted_equilibria(rows)
 
 
 def _member(tree, i):
@@ -198,7 +207,7 @@ def test_fig5_outcomes(fig5_flow):
     out = dy.summary(final, FIG5, [0, 1])
     assert out["runs"][1]["uniform_P1"]
     assert set(out["runs"][1]["hair_states"]) == {"P1+"}
-    eq = analytic.equilibria(Scene("P1", tilted=True), _one(FIG5, 1))
+    eq = _singlet_equilibria(FIG5)[1]
     s0 = float(np.asarray(eq.s0)[np.asarray(eq.stable)][0])
     assert np.max(np.abs(np.asarray(final.state.b[1]) - s0)) < 2e-3
     assert int(final.floods[0]) > 0 and not out["runs"][0]["uniform_P1"]
@@ -272,8 +281,7 @@ def test_uniform_p1_stays():
         a_over_dy=jnp.zeros(2),
     )
     s0s = []
-    for i in range(2):  # scalar calls: the compiled equilibria of test_fig5_outcomes
-        eq = analytic.equilibria(Scene("P1", tilted=True), _one(p, i))
+    for eq in _singlet_equilibria(p):  # the compiled equilibria of test_fig5_outcomes
         s0s.append(float(np.asarray(eq.s0)[np.asarray(eq.stable)][0]))
     psi = _exact_profiles(p, jnp.asarray(s0s))  # (2, N + 1)
     states = []

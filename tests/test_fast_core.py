@@ -31,12 +31,13 @@ def test_newton_path_matches_bracketed_solver_on_random_points():
     th[0], w[0], D[0] = _UNCERTIFIABLE
     p = jh.HairParams(theta=jnp.asarray(th), w=jnp.asarray(w), D=jnp.asarray(D))
     scene = jh.Scene("P1")
-    # the reference in two halves of 8 points: one compiled program of an.equilibria
-    halves = []
-    for i in (0, 8):
-        half = fe._subset(p, (n,), np.arange(i, i + 8))  # the repair tiers' own gather
-        halves.append(an.equilibria(scene, half))
-    ref = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), *halves)
+    # the reference point by point, with the leaf types the command builds (scalar arrays): the
+    # compiled an.equilibria of tests/test_sweep.py and tests/test_stored.py (persistent cache)
+    singles = []
+    for i in range(n):
+        q = jh.HairParams(*(jnp.asarray(float(x)) for x in (th[i], w[i], D[i], 0.0, 0.0)))
+        singles.append(an.equilibria(scene, q))
+    ref = jax.tree_util.tree_map(lambda *a: jnp.stack(a), *singles)
     eq, cert = fe.equilibria_fast(scene, p)
     cert = np.asarray(cert)
     assert not cert[0]

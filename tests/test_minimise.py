@@ -30,7 +30,10 @@ except ImportError:  # pragma: no cover - run from the repository root
     from tests import reference_rod as ref
 
 DEG = math.pi / 180.0
-NS = (16, 32, 64, 128)
+# Three meshes: the least-squares slope over N = 16, 32, 64 (a factor 4 in h) measures the order
+# (2.00 to three digits; a first-order error would give ~1), and N = 128 added ~1/4 of the
+# fixture's compile time and its slowest solves (benchmarks/TESTSUITE.md, sixth pass).
+NS = (16, 32, 64)
 # Interior minima need no second-order test (the convergence solves).
 INTERIOR = mm.SolverOptions(hessian_check="none")
 # The mesh of the default-run tests other than convergence: with batch 2 and default options,
@@ -154,9 +157,9 @@ def convergence():
 def _check_convergence(name, results, exact):
     """Energy, s0, alpha and psi_tip of the discrete minimum converge to the exact solution
     of the analytic core at observed order 2 +- 0.3: the least-squares slope of log|error|
-    against log(1/n_upper) over all of N = 16, 32, 64, 128 (n_upper = N - 1; measured 2.00 to
+    against log(1/n_upper) over all of N = 16, 32, 64 (n_upper = N - 1; measured 2.00 to
     three digits, so 0.3 leaves room only for a different order, not for noise). The solver
-    tolerance (|g| < 1e-9, i.e. ~1e-8 in y) is far below the N = 128 errors (~1e-6)."""
+    tolerance (|g| < 1e-9, i.e. ~1e-8 in y) is far below the N = 64 errors (~1e-5)."""
     scene, pts = CONVERGENCE_CASES[name]
     interior = mm.STATE_P1 if scene.state == "P1" else mm.STATE_P2
     for r in results:
@@ -176,7 +179,8 @@ def _check_convergence(name, results, exact):
         for j in range(e.shape[1]):
             order = _order(e[:, j], n_upper)
             assert abs(order - 2.0) < 0.3, (name, f, pts[j], order, e[:, j])
-        # and small in absolute terms at N = 128 (measured <= 1.3e-5 for s0, the largest)
+        # and small in absolute terms at N = 64 (measured <= 6.9e-5, s0 of the 3D scenes, the
+        # largest; orders 1.997 to 2.004; the same bound held with 7x margin at N = 128)
         assert np.max(np.abs(e[-1])) < 1e-4, (name, f, e[-1])
 
 
@@ -409,26 +413,29 @@ def test_hessian_check_all_option():
 REF_CASES = [("P1", 95.0, 1.5, 5.0), ("P2", 100.0, 1.5, 0.0)]
 REF_N = 16
 REF_MESH = dd.Mesh(REF_N // 2, REF_N // 2, "trapezoid")
-LOWER_MESHES = (dd.Mesh(1, 31), dd.Mesh(4, 31))
-LOWER_SCENE = Scene("P1", tilted=True)
+# The lower-segment test: its n_lower = 1 solve is the convergence fixture's P1-tilt level
+# N = 32 (dd.mesh(32) is Mesh(1, 31): same scene, options and straight starts), so only the
+# n_lower = 4 mesh is solved here.
+LOWER_NAME = "P1-tilt"
+LOWER_MESH = dd.Mesh(4, 31)
+assert dd.mesh(32) == dd.Mesh(1, 31) and 32 in NS
 
 
 @jax.jit
-def _reference_and_lower_solves(ref_params, lower_params):
+def _reference_and_lower_solves(ref_params, lower_params, lower_s0):
     """The solves of the two tests below in one compiled program (compilation dominates; see
     _solve_levels): each reference case on REF_MESH from the straight hair at s0 = 0.3 with the
-    default options (what ``minimise(..., s0=0.3)`` runs), and the two points of the
-    lower-segment test on both LOWER_MESHES (INTERIOR options, straight start at s0 = 0.5)."""
+    default options (what ``minimise(..., s0=0.3)`` runs), and the P1-tilt convergence points on
+    LOWER_MESH (INTERIOR options, the convergence fixture's straight starts)."""
     ref_out = []
     for (state, _, _, om), p in zip(REF_CASES, ref_params, strict=True):
         scene = Scene(state, tilted=om != 0.0)
         y0 = dd.initial_guess(scene, jax.tree.map(lambda a: a[0], p), REF_MESH, 0.3)[None]
         ref_out.append(mm.minimise_batch(scene, p, REF_MESH, y0))
-    lower_out = []
-    for m in LOWER_MESHES:
-        y0 = jax.vmap(lambda q, m=m: dd.initial_guess(LOWER_SCENE, q, m, 0.5))(lower_params)
-        lower_out.append(mm.minimise_batch(LOWER_SCENE, lower_params, m, y0, options=INTERIOR))
-    return ref_out, lower_out
+    scene = CONVERGENCE_CASES[LOWER_NAME][0]
+    m = LOWER_MESH
+    y0 = jax.vmap(lambda q, t: dd.initial_guess(scene, q, m, t))(lower_params, lower_s0)
+    return ref_out, mm.minimise_batch(scene, lower_params, m, y0, options=INTERIOR)
 
 
 @pytest.fixture(scope="module")
@@ -438,9 +445,8 @@ def reference_and_lower():
         scene = Scene(state, tilted=om != 0.0)
         p = make_params(th * DEG, w, 2.0, om * DEG, scene=scene)
         ref_params.append(jax.tree.map(lambda a: jnp.reshape(jnp.asarray(a, float), (1,)), p))
-    p = make_params(np.array([95.0, 85.0]) * DEG, 1.5, 2.0, 5 * DEG, scene=LOWER_SCENE)
-    p = jax.tree.map(lambda a: jnp.broadcast_to(jnp.asarray(a, float), (2,)), p)
-    return _reference_and_lower_solves(ref_params, p)
+    lower = _params(*CONVERGENCE_CASES[LOWER_NAME])
+    return _reference_and_lower_solves(ref_params, lower, jnp.asarray(S0_START[LOWER_NAME]))
 
 
 def test_matches_reference_free_s0_minimisation(reference_and_lower):
@@ -455,10 +461,13 @@ def test_matches_reference_free_s0_minimisation(reference_and_lower):
         assert abs(float(ours.psi_tip[0]) - rsol["psi_tip"]) < 1e-7
 
 
-def test_lower_segments_are_exact(reference_and_lower):
+def test_lower_segments_are_exact(reference_and_lower, convergence):
     """The lower segments only enter the bending term, so the minimum does not depend on how
-    many there are: n_lower = 1 and n_lower = 4 give the same energy, s0 and tip angle."""
-    a, b = reference_and_lower[1]
+    many there are: n_lower = 1 and n_lower = 4 (31 upper segments each) give the same energy,
+    s0 and tip angle, at a P1+ and a P1- point of the tilted scene."""
+    a = convergence[LOWER_NAME][0][NS.index(32)]
+    b = reference_and_lower[1]
+    assert a.psi.shape[-1] == 33 and b.psi.shape[-1] == 36  # n_lower = 1 and 4, n_upper = 31
     assert np.all(np.asarray(a.converged)) and np.all(np.asarray(b.converged))
     np.testing.assert_allclose(a.energy, b.energy, atol=1e-13)
     np.testing.assert_allclose(a.s0, b.s0, atol=1e-8)

@@ -10,6 +10,7 @@ chunk of 5 rows.
 import json
 import math
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -41,11 +42,14 @@ def test_f_verdict_is_the_f_state_and_matches_the_exact_f_lines(pressure_sweep):
     f_ok = v["discrete_suspended_metastable"] & v["discrete_suspended_pinned"]
     np.testing.assert_array_equal(f_ok, exact)
     assert exact.any() and not exact.all()
-    # the sweep's F fields are jaxhair.suspended's F state at each point (independent call)
+    # the sweep's F fields are jaxhair.suspended's F state at each point (independent call;
+    # jitted: eagerly its Hessians and verdict dispatch op by op, measured 47 s against 9 s of
+    # CPU for these three points)
     T, Wg = np.meshgrid(np.radians(THETA_DEG), W)
+    f_state = jax.jit(suspended.f_state, static_argnums=(0, 2))
     for i, j in [(0, 0), (1, 4), (4, 8)]:
         p = HairParams(*(jnp.asarray(x) for x in (T[i, j], Wg[i, j], 2.0, 0.0, 0.0, P)))
-        f = suspended.f_state(Scene("P1", tilted=True, pressure=True), p, suspended.f_mesh(N))
+        f = f_state(Scene("P1", tilted=True, pressure=True), p, suspended.f_mesh(N))
         assert bool(v["discrete_suspended_pinned"][i, j]) == bool(f.pinned)
         assert bool(f_ok[i, j]) == bool(f.metastable)
         if v["discrete_state"][i, j] == STATES.F:  # F chosen: its energy is the F state's

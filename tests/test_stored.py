@@ -74,18 +74,37 @@ def test_discrete_point_and_profile_match_the_library():
         ((1.728877853076659, 1.7966590997444616, 0.7509895659103019), False),  # small D
     ],
 )
-def test_equilibria_matches_the_library(point, certified):
+def test_equilibria_matches_the_library(point, certified, monkeypatch):
     """stored.equilibria answers from the Newton path where it certifies the point and from
     the bracketed solver's program where not: either way the library's analytic.equilibria,
     flags equal, numbers to 1e-12 except d theta_eq / d s0 (1e-8 relative: the bracketed
-    slope comes through its multisection-solved z; measured 1e-10 on random points)."""
-    from jaxhair import analytic, fast_equilibria
+    slope comes through its multisection-solved z; measured 1e-10 on random points).
 
+    Which program answered is read from the stored programs it ran (a spy on
+    programs.run_stored): the Newton path's own ``certified`` output, then the bracketed
+    program exactly where that is False (a separately jitted equilibria_newton for the flag
+    compiled the Newton path a second time)."""
+    from jaxhair import analytic, programs
+
+    ran = []
+    run_stored = programs.run_stored
+
+    def spy(key, fun, *args):
+        out = run_stored(key, fun, *args)
+        ran.append((key, out))
+        return out
+
+    monkeypatch.setattr(programs, "run_stored", spy)
     scene = Scene("P1")
     th, w, D = point
-    p = HairParams(theta=jnp.asarray(th), w=jnp.asarray(w), D=jnp.asarray(D))
-    assert bool(fast_equilibria.equilibria_newton(scene, p).certified) == certified
+    # leaf types as the command builds them (tests/test_sweep.py, tests/test_fast_core.py): one
+    # compiled analytic.equilibria for both points and those files (persistent cache)
+    p = HairParams(*(jnp.asarray(float(x)) for x in (th, w, D, 0.0, 0.0)))
     got = stored.equilibria(scene, p)
+    keys = [k.split("/")[0] for k, _ in ran]
+    assert keys[0] == "stored.equilibria_newton"
+    assert bool(np.asarray(ran[0][1]["certified"])) == certified
+    assert keys[1:] == ([] if certified else ["stored.equilibria"])
     ref = analytic.equilibria(scene, p)
     assert np.asarray(ref.valid).any()
     for name, a in got._asdict().items():
