@@ -32,10 +32,16 @@ _MEMORY: dict[str, object] = {}
 
 @functools.lru_cache(maxsize=1)
 def _source_digest() -> str:
-    root = Path(__file__).resolve().parent
+    return _digest_of(Path(__file__).resolve().parent)
+
+
+def _digest_of(root: Path) -> str:
+    """SHA-256 of every ``*.py`` under ``root``, subpackages included (jaxhair.chain's modules
+    are in stored programs), with their relative paths: a stored program never outlives a
+    change of the code it was traced from."""
     h = hashlib.sha256()
-    for path in sorted(root.glob("*.py")):
-        h.update(path.name.encode())
+    for path in sorted(root.rglob("*.py")):
+        h.update(path.relative_to(root).as_posix().encode())
         h.update(path.read_bytes())
     return h.hexdigest()
 

@@ -283,3 +283,18 @@ def test_boundaries_json_p2_has_no_cusp(capsys):
     assert cli.main(["boundaries", "--state", "P2", "--D", "2", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert "cusp" not in out and {"P->F", "P2->U", "U->C"} <= out["curves"].keys()
+
+
+@pytest.mark.parametrize("command", sorted(cli._HELP))
+def test_every_subcommand_help_says_what_it_computes_and_its_units(command, capsys):
+    assert cli.main([command, "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())  # argparse rewraps the description
+    assert " ".join(cli._HELP[command].split()) in text
+    assert "Units: angles in degrees" in text
+
+
+def test_version(capsys):
+    assert cli.main(["--version"]) == 0
+    import jaxhair
+
+    assert capsys.readouterr().out.strip() == f"jaxhair {jaxhair.__version__}"

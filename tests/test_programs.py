@@ -4,6 +4,7 @@ import os
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -78,3 +79,18 @@ def test_a_damaged_file_is_rebuilt(tmp_path, monkeypatch):
     out = programs.run_stored("test/damaged", f, jnp.ones(3))
     np.testing.assert_array_equal(np.asarray(out), 3.0 * np.ones(3))
     assert path.read_bytes() != b"not a program"
+
+
+def test_source_digest_covers_subpackages(tmp_path):
+    # a stored program is keyed by the package's source: a change in a subpackage's module
+    # (jaxhair.chain.cell is traced into stored programs) must change the key
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "a.py").write_text("x = 1\n")
+    (tmp_path / "sub" / "b.py").write_text("y = 2\n")
+    before = programs._digest_of(tmp_path)
+    (tmp_path / "sub" / "b.py").write_text("y = 3\n")
+    assert programs._digest_of(tmp_path) != before
+    # and the package's own digest reads its subpackages
+    pkg = Path(programs.__file__).resolve().parent
+    assert programs._source_digest() == programs._digest_of(pkg)
+    assert (pkg / "chain" / "cell.py").is_file()
