@@ -2,8 +2,10 @@
 
 Before every build: (1) the tutorials (docs/tutorials/*.py, jupytext percent scripts) are run
 end to end by docs/run_tutorial.py, each in its own process, and written as pages with their
-printed output and figures; a tutorial that fails fails the build. ``JAXHAIR_DOCS_EXECUTE=0``
-reuses pages already generated (for a quick ``mkdocs serve``). (2) The benchmark records
+printed output and figures; a tutorial that fails fails the build. ``JAXHAIR_DOCS_EXECUTE``:
+``1`` runs every tutorial (what tests/test_docs.py does), ``0`` reuses the pages already
+generated, unset (the default) runs a tutorial only where its page is missing or older than its
+script, so that a rebuild after editing prose takes seconds. (2) The benchmark records
 (benchmarks/*.md and the figures they show) are copied under docs/benchmarks/, so the
 Performance pages are the records themselves, not copies that drift.
 """
@@ -23,7 +25,9 @@ DOCS = ROOT / "docs"
 def _tutorials():
     for script in sorted((DOCS / "tutorials").glob("*.py")):
         page = script.with_suffix(".md")
-        if os.environ.get("JAXHAIR_DOCS_EXECUTE", "1") == "0" and page.exists():
+        mode = os.environ.get("JAXHAIR_DOCS_EXECUTE", "auto")
+        current = page.exists() and page.stat().st_mtime >= script.stat().st_mtime
+        if page.exists() and (mode == "0" or (mode != "1" and current)):
             continue
         res = subprocess.run(
             [sys.executable, str(DOCS / "run_tutorial.py"), str(script), str(page)],
