@@ -17,6 +17,7 @@ segment carries no geometry at s0 = 1). Units as in :mod:`jaxhair.discrete`.
 from __future__ import annotations
 
 import math
+from functools import partial
 from typing import NamedTuple
 
 import jax
@@ -90,10 +91,13 @@ class FState(NamedTuple):
     reason: jax.Array
 
 
+# jitted (scene and mesh static): eager callers (a script, a test) would otherwise trace the
+# Newton loop's Hessians op by op, ~5x slower than compiling it once (measured)
+@partial(jax.jit, static_argnums=(0, 2))
 def f_state(scene: Scene, params: HairParams, mesh: discrete.Mesh, y0=None) -> FState:
     """Discrete F state: Newton on the lower curvatures at s0 = 1 from ``y0`` (default
-    :func:`f_start`), then the verdict. One point (scalar leaves); jit/vmap-able (``scene`` and
-    ``mesh`` static)."""
+    :func:`f_start`), then the verdict. One point (scalar leaves); jitted here (``scene`` and
+    ``mesh`` static) and vmap-able."""
     y0 = f_start(scene, params, mesh) if y0 is None else jnp.asarray(y0)
     n1 = mesh.n_lower
     head, tail = y0[:1], y0[1 + n1 :]

@@ -23,7 +23,7 @@ def test_configs_are_frozen_validated_pytrees():
         cfg.tau = 1.0
     assert cfg["barrier_weight"] == cfg.barrier_weight == 5.0  # the objectives read cfg[...]
     leaves, tree = jax.tree_util.tree_flatten(cfg)
-    assert len(leaves) == 7  # every number is a traced leaf: changing one does not recompile
+    assert len(leaves) == 12  # every number is a traced leaf: changing one does not recompile
     again = jax.tree_util.tree_unflatten(tree, [jnp.asarray(x, float) for x in leaves])
     assert isinstance(again, design.RobustConfig) and float(again.tau) == cfg.tau
     for bad in (
