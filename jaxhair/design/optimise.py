@@ -218,15 +218,20 @@ def _clearance_penalty(clearance, cfg):
     clearance) / width)`` [rad]. Its slope is at most ``penalty`` (rad per L), comparable to the
     objectives' own slopes, so Adam's step normalisation is not swamped by it; the optimum sits
     within a few ``width`` of the bound."""
-    eps = cfg["constraint_width"]
-    return cfg["penalty"] * eps * jax.nn.softplus((cfg["min_clearance"] - clearance) / eps)
+    return _soft_bound(cfg["min_clearance"] - clearance, cfg["penalty"], cfg["constraint_width"])
+
+
+def _soft_bound(violation, slope, width):
+    """The soft constraint ``violation <= 0`` of every design objective: ``slope * width *
+    softplus(violation / width)``, whose slope rises from 0 to at most ``slope`` over a few
+    ``width`` around the bound."""
+    return slope * width * jax.nn.softplus(violation / width)
 
 
 def _margin_penalty(margin, cfg):
     """Soft constraint margin >= min_margin: ``margin_penalty * tau * softplus((min_margin -
     margin) / tau)`` [rad], zero for ``margin_penalty = 0`` (the robust objective)."""
-    tau = cfg["tau"]
-    return cfg["margin_penalty"] * tau * jax.nn.softplus((cfg["min_margin"] - margin) / tau)
+    return _soft_bound(cfg["min_margin"] - margin, cfg["margin_penalty"], cfg["tau"])
 
 
 def _to_design(u, omega_max, tilt):
@@ -248,8 +253,7 @@ def _robust_value_and_grad(u, theta_y, a, a_over_L, cfg, *, three_d, n_scan):
         w, D, om = _to_design(u, cfg["omega_max"], cfg["tilt"])
         win = _window_scalar(three_d, n_scan, theta_y, w, D, om, a, a_over_L, cfg["tau"])
         pen = _clearance_penalty(win.clearance, cfg) + _margin_penalty(win.margin, cfg)
-        eps = cfg["constraint_width"]
-        pen = pen + cfg["penalty"] * eps * jax.nn.softplus((D - cfg["max_spacing"]) / eps)
+        pen = pen + _soft_bound(D - cfg["max_spacing"], cfg["penalty"], cfg["constraint_width"])
         obj = cfg["margin_weight"] * win.margin + cfg["barrier_weight"] * win.barrier - pen
         # the apparent angle is NaN where the P1 does not exist: there the margin (negative, a
         # distance to the window) and its constraint lead back, and the angle adds nothing
