@@ -88,6 +88,8 @@ nav:
       - jaxhair.closed_forms: api/closed_forms.md
       - jaxhair.design: api/design.md
       - jaxhair.discrete: api/discrete.md
+      - jaxhair.drop: api/drop.md
+      - jaxhair.drop_plot: api/drop_plot.md
       - jaxhair.dynamics: api/dynamics.md
       - jaxhair.dynamics_plot: api/dynamics_plot.md
       - jaxhair.elastica: api/elastica.md

@@ -18,6 +18,8 @@ __all__ = [
     "DEG",
     "check_args",
     "cmd_boundaries",
+    "cmd_drop",
+    "cmd_hysteresis",
     "cmd_phase",
     "cmd_point",
     "cmd_reproduce",
@@ -676,6 +678,15 @@ _HELP = {
     "point": "Every equilibrium at one point: the exact core's equilibria (s0, contact and tip "
     "angles, energy, stability, Gibbs pinning, the large-drop apparent angle) and a discrete "
     "minimisation with its Hessian verdict; --state F gives the fully suspended state itself.",
+    "drop": "One equilibrium 2D drop of liquid area A on a finite row of hairs (beyond the "
+    "paper): placed on the tips over K gaps (default: the span whose cap is nearest 90 deg), "
+    "relaxed by Newton on the area-constrained energy and by edge jumps; its apparent angles at "
+    "both edges, Laplace pressure P (the area's Lagrange multiplier), edge positions, every "
+    "hair's and gap's state, energy and metastability. Areas in L^2.",
+    "hysteresis": "The quasi-static hysteresis loop of a 2D drop (beyond the paper): placed at "
+    "--area-max, shrunk to --area-min and grown back in --steps steps each way; advancing and "
+    "receding angles per edge, the hysteresis, and the 2D retention force per unit gamma in "
+    "each direction. Areas in L^2.",
     "dynamics": "Overdamped flow from F with seeded noise on a periodic chain of hairs (the "
     "paper's Fig. 5): the final state of every hair and gap, energies, and a figure and film "
     "with --out. Time in units of the relaxation time tau.",
@@ -752,6 +763,34 @@ def _parser():
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_point)
 
+    def drop_args(p):
+        p.add_argument("--theta", type=float, required=True, help="Young angle [deg]")
+        p.add_argument("--w", type=float, required=True, help="w = sqrt(gamma/K) L")
+        p.add_argument("--D", type=float, default=2.0, help="hair spacing D/L (default 2)")
+        p.add_argument("--omega", type=float, default=0.0, help="root tilt [deg]")
+        p.add_argument(
+            "--hairs", dest="row_hairs", type=int, default=24, help="hairs in the row (>= 3)"
+        )
+        p.add_argument("--span", type=int, default=None, help="gaps under the placed drop")
+        p.add_argument(
+            "--n", dest="drop_segments", type=int, default=8, help="segments per hair (default 8)"
+        )
+        p.add_argument("--json", action="store_true")
+        p.add_argument("--out", default=None, help="directory for the figure and its data")
+
+    p = add("drop", "one equilibrium drop on a finite row of hairs")
+    drop_args(p)
+    p.add_argument("--area", type=float, required=True, help="liquid area A [L^2]")
+    p.set_defaults(func=cmd_drop)
+
+    p = add("hysteresis", "the hysteresis loop of a drop: advancing, receding, retention")
+    drop_args(p)
+    p.add_argument("--area-min", dest="area_min", type=float, required=True, help="[L^2]")
+    p.add_argument("--area-max", dest="area_max", type=float, required=True, help="[L^2]")
+    p.add_argument("--steps", type=int, default=200, help="steps each way (default 200)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_hysteresis)
+
     p = add("dynamics", "overdamped flow from F on a chain of hairs (Fig. 5)")
     p.add_argument("--theta", type=float, required=True, help="Young angle [deg]")
     p.add_argument("--w", type=float, required=True, help="w = sqrt(gamma/K) L")
@@ -790,6 +829,8 @@ def _check_ranges(args):
         _require("--t-max", args.t_max, 1.0, 1e8, "[1, 1e8] tau", lo_open=False, hi_open=False)
         if args.n > 256:
             raise _InputError(f"--n = {args.n!r} is outside the allowed range [2, 256]")
+    if getattr(args, "row_hairs", None) is not None:
+        _check_drop(args)
     if getattr(args, "w_max", None) is not None:
         _require("--w-max", args.w_max, 0.0, math.inf, "(0, inf)")
     if getattr(args, "chunk", None) is not None:
@@ -799,6 +840,198 @@ def _check_ranges(args):
     if getattr(args, "theta_min", None) is not None:
         _require("--theta-min", args.theta_min, 0.0, 180.0, "(0, 180) deg")
         _require("--theta-max", args.theta_max, args.theta_min, 180.0, "(theta-min, 180) deg")
+
+
+def _check_drop(args):
+    """The drop commands' ranges (jaxhair.drop.check_drop_args), as the command's one line."""
+    from jaxhair.drop.protocol import check_drop_args
+
+    _require("--n", args.drop_segments, 2, 64, "[2, 64] segments", lo_open=False, hi_open=False)
+    area = getattr(args, "area", None)
+    area_min = getattr(args, "area_min", None)
+    try:
+        check_drop_args(
+            args.row_hairs,
+            area if area is not None else area_min,
+            args.D,
+            steps=getattr(args, "steps", None),
+            area_max=getattr(args, "area_max", None),
+            span=args.span,
+        )
+    except ValueError as err:
+        text = str(err)
+        for name, flag in (
+            ("hairs", "--hairs"),
+            ("area_max", "--area-max"),
+            ("steps", "--steps"),
+            ("span", "--span"),
+        ):
+            if text.startswith(name + " "):
+                text = flag + text[len(name) :]
+                break
+        else:
+            text = ("--area" if area is not None else "--area-min") + text[len("area") :]
+        raise _InputError(text.replace("area_min", "--area-min")) from None
+
+
+def _drop_block(drop, D):
+    """The JSON block of one drop (jaxhair.drop.Drop)."""
+    import numpy as np
+
+    from jaxhair.results import message
+
+    r, m = drop.result, drop.result.margins
+    n_hairs = int(np.asarray(r.q).shape[0])
+    il, ir = drop.i_left, drop.i_right
+    hairs = ["edge" if n in (il, ir) else ("wet" if il < n < ir else "dry") for n in range(n_hairs)]
+    gaps = ["F" if il <= g < ir else "dry" for g in range(n_hairs - 1)]
+    deg = lambda v: _num(float(v) / DEG)  # noqa: E731
+    return {
+        "theta_app_left_deg": deg(m.theta_left),
+        "theta_app_right_deg": deg(m.theta_right),
+        "pressure": _num(m.pressure),
+        "i_left": il,
+        "i_right": ir,
+        "x_left": _num(r.tip_x[il]),
+        "x_right": _num(r.tip_x[ir]),
+        "span_gaps": ir - il,
+        "hair_states": hairs,
+        "gap_states": gaps,
+        "energy": _num(r.energy),
+        "area": _num(r.area),
+        "metastable": bool(r.metastable) and not drop.stopped,
+        "reason": message(int(r.reason)),
+        "stopped": drop.stopped,
+        "converged": bool(r.converged),
+        "iterations": int(r.iterations),
+        "grad_norm": _num(r.grad_norm),
+        "min_eigenvalue": _num(r.min_eigenvalue),
+        "margins_deg": {
+            "advance_left": deg(m.advance_left),
+            "advance_right": deg(m.advance_right),
+            "recede_left": deg(m.recede_left),
+            "recede_right": deg(m.recede_right),
+        },
+        "tip_psi_deg": [deg(v) for v in np.asarray(r.tip_psi)],
+        "jumps": drop.jumps,
+    }
+
+
+def cmd_drop(args):
+    """`jaxhair drop`: one equilibrium drop on a row (jaxhair.drop.equilibrium)."""
+    from jaxhair import drop as dr
+
+    t0 = time.perf_counter()
+    d = dr.equilibrium(
+        args.theta * DEG,
+        args.w,
+        args.D,
+        args.omega * DEG,
+        n_hairs=args.row_hairs,
+        area=args.area,
+        span=args.span,
+        n_segments=args.drop_segments,
+    )
+    out = _drop_block(d, args.D)
+    out["parameters"] = {
+        "theta_deg": args.theta,
+        "w": args.w,
+        "D": args.D,
+        "omega_deg": args.omega,
+        "hairs": args.row_hairs,
+        "area": args.area,
+        "segments": args.drop_segments,
+        "wall_s": time.perf_counter() - t0,
+    }
+    if args.out:
+        from jaxhair import drop_plot, figures
+
+        fig = drop_plot.plot_drop(d, args.D, args.omega * DEG, title=_drop_title(args))
+        figures.write_figure(fig, args.out, "drop", {"q": d.result.q}, out)
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(
+            f"theta_app {out['theta_app_left_deg']:.2f} / {out['theta_app_right_deg']:.2f} deg, "
+            f"P = {out['pressure']:.5f}, span {out['span_gaps']} gaps, E = {out['energy']:.6f}, "
+            f"metastable {out['metastable']} ({out['reason']})"
+        )
+    return 0
+
+
+def _drop_title(args):
+    return (
+        f"theta = {args.theta} deg, w = {args.w}, D = {args.D}, Omega = {args.omega} deg, "
+        f"{args.row_hairs} hairs"
+    )
+
+
+def cmd_hysteresis(args):
+    """`jaxhair hysteresis`: the quasi-static loop of a drop (jaxhair.drop.hysteresis)."""
+    from jaxhair import drop as dr
+
+    t0 = time.perf_counter()
+    loop = dr.hysteresis(
+        args.theta * DEG,
+        args.w,
+        args.D,
+        args.omega * DEG,
+        n_hairs=args.row_hairs,
+        area_min=args.area_min,
+        area_max=args.area_max,
+        steps=args.steps,
+        span=args.span,
+        n_segments=args.drop_segments,
+        progress=not args.quiet,
+    )
+    out = dr.loop_summary(loop)
+    out["jumps"] = loop.jumps
+    out["area_error_max"] = _num(loop.area_error.max()) if loop.area.size else None
+    out["loop"] = {
+        "area": loop.area.tolist(),
+        "branch": loop.branch.tolist(),
+        "theta_left_deg": (loop.theta_left / DEG).tolist(),
+        "theta_right_deg": (loop.theta_right / DEG).tolist(),
+        "i_left": loop.i_left.tolist(),
+        "i_right": loop.i_right.tolist(),
+        "pressure": loop.pressure.tolist(),
+    }
+    out["parameters"] = {
+        "theta_deg": args.theta,
+        "w": args.w,
+        "D": args.D,
+        "omega_deg": args.omega,
+        "hairs": args.row_hairs,
+        "area_min": args.area_min,
+        "area_max": args.area_max,
+        "steps": args.steps,
+        "segments": args.drop_segments,
+        "wall_s": time.perf_counter() - t0,
+    }
+    if args.out:
+        from jaxhair import drop_plot, figures
+
+        fig = drop_plot.plot_loop(loop, D=args.D, omega=args.omega * DEG, title=_drop_title(args))
+        data = {"area": loop.area, "theta_left": loop.theta_left, "theta_right": loop.theta_right}
+        figures.write_figure(fig, args.out, "hysteresis", data, out["parameters"])
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(
+            json.dumps(
+                {
+                    k: out[k]
+                    for k in (
+                        "advancing_deg",
+                        "receding_deg",
+                        "hysteresis_deg",
+                        "retention_force",
+                        "stopped",
+                    )
+                }
+            )
+        )
+    return 0
 
 
 def main(argv=None):

@@ -1,6 +1,7 @@
 """``jaxhair reproduce``: the paper's figures 3, 4, 6 and 8 on the default scene (D/L = 2), and
 Fig. 5 from the chain dynamics of :mod:`jaxhair.dynamics`, and ``laplace.png`` (Sec. "The
-effect of Laplace Pressure")."""
+effect of Laplace Pressure"); beyond the paper, ``drop.png`` and ``hysteresis.png`` (a finite
+drop on a row of tilted hairs and its hysteresis loop, :mod:`jaxhair.drop`)."""
 
 from __future__ import annotations
 
@@ -19,6 +20,8 @@ import numpy as np  # noqa: E402
 
 from jaxhair import (  # noqa: E402
     discrete,
+    drop,
+    drop_plot,
     dynamics_plot,
     figures,
     laplace,
@@ -32,6 +35,7 @@ __all__ = [
     "A_OVER_DY",
     "D",
     "DEG",
+    "DROP_SCENE",
     "LAPLACE_BATCH",
     "LAPLACE_EDGE_TOL",
     "LAPLACE_GRID_THETA",
@@ -443,7 +447,8 @@ def _laplace_figure(out_dir, w_max=3.0):
 
 
 def reproduce(out_dir, progress=True):
-    """Write fig3a-c, fig4a-b, fig5a-b, fig6, fig8a-b (PNG + .npz + .json) into ``out_dir``."""
+    """Write fig3a-c, fig4a-b, fig5a-b, fig6, fig8a-b, laplace and (beyond the paper) drop and
+    hysteresis (PNG + .npz + .json) into ``out_dir``."""
     written = []
     t0 = time.perf_counter()
     for tag, theta in (("a", 90.0), ("b", 110.0), ("c", 70.0)):
@@ -498,4 +503,36 @@ def reproduce(out_dir, progress=True):
     _laplace_figure(out_dir)
     written.append("laplace")
     _log(progress, f"[{time.perf_counter() - t0:5.0f} s] laplace")
+    written += _drop_figures(out_dir)
+    _log(progress, f"[{time.perf_counter() - t0:5.0f} s] drop, hysteresis (beyond the paper)")
     return written
+
+
+# Finite drops (beyond the paper, jaxhair.drop): one drop and the hysteresis loop of a drop on
+# 24 tilted hairs, theta_Y = 120 deg, w = 1, Omega = 5 deg.
+DROP_SCENE = {"theta_deg": 120.0, "w": 1.0, "omega_deg": 5.0, "hairs": 24}
+
+
+def _drop_figures(out_dir):
+    sc = DROP_SCENE
+    th, om = sc["theta_deg"] * DEG, sc["omega_deg"] * DEG
+    title = (
+        f"beyond the paper: theta_Y = {sc['theta_deg']:.0f} deg, w = {sc['w']}, D = {D}, "
+        f"Omega = {sc['omega_deg']} deg, {sc['hairs']} hairs"
+    )
+    one = drop.equilibrium(th, sc["w"], D, om, n_hairs=sc["hairs"], area=60.0)
+    fig = drop_plot.plot_drop(one, D, om, title=title + ", A = 60 L^2")
+    meta = {**sc, "D": D, "area": 60.0, "source": "jaxhair.drop (beyond the paper)"}
+    figures.write_figure(fig, out_dir, "drop", {"q": np.asarray(one.result.q)}, meta)
+    plt.close(fig)
+    loop = drop.hysteresis(
+        th, sc["w"], D, om, n_hairs=sc["hairs"], area_min=8.0, area_max=120.0, steps=100
+    )
+    summary = drop.loop_summary(loop)
+    fig = drop_plot.plot_loop(loop, D=D, omega=om, title=title)
+    data = {"area": loop.area, "theta_left": loop.theta_left, "theta_right": loop.theta_right}
+    meta = {**sc, "D": D, "area_min": 8.0, "area_max": 120.0, "steps": 100, **summary}
+    meta["source"] = "jaxhair.drop.hysteresis (beyond the paper)"
+    figures.write_figure(fig, out_dir, "hysteresis", data, meta)
+    plt.close(fig)
+    return ["drop", "hysteresis"]

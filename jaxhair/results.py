@@ -85,6 +85,10 @@ class RESULTS:
     floods = 8388608
     # Newton minimiser (jaxhair.newton): its globalisation gave up
     trust_region = 16777216
+    # finite drops (jaxhair.drop): an edge cannot stay on its tip; no cap holds the area
+    edge_advances = 33554432
+    edge_recedes = 67108864
+    cap_out_of_range = 134217728
 
 
 _MESSAGES = {
@@ -123,6 +127,12 @@ _MESSAGES = {
     RESULTS.eq_root_failed: "an equilibrium was bracketed but its shape could not be computed",
     RESULTS.floods: "floods: the interface arc reaches the substrate (sag under pressure), the "
     "liquid wets the gap down to it (P1, F: C; the doublet's lower gap: U)",
+    RESULTS.edge_advances: "a drop's edge advances: its free surface passes the edge hair's tip "
+    "onto the outer face (Gibbs) or its cap touches down on the next hair's tip",
+    RESULTS.edge_recedes: "a drop's edge recedes: its free surface and the edge gap's arc meet on "
+    "the edge hair's tip, which dewets",
+    RESULTS.cap_out_of_range: "no cap on this span holds the drop's area (half-angle at its bound: "
+    "too little liquid for the span, or far too much)",
     RESULTS.trust_region: "Newton's shift mu grew past max_shift without a decrease of the "
     "energy (no descent from the structured Hessian even close to steepest descent)",
 }
@@ -149,6 +159,9 @@ PRECEDENCE = (
     RESULTS.kkt_wrong_sign,
     RESULTS.unstable,
     RESULTS.depinned,
+    RESULTS.cap_out_of_range,
+    RESULTS.edge_advances,
+    RESULTS.edge_recedes,
     RESULTS.near_fold,
     RESULTS.not_stationary,
     RESULTS.saddle,

@@ -48,6 +48,7 @@ LAYERS = {
     # 6: the minimiser
     "minimise": 6,
     "chain_newton": 6,  # block-structured Newton on chain energies
+    "drop": 6,  # finite drops on a row: cap, energy, margins, Newton with the Hessian, protocols
     "newton": 7,  # Newton steps with the structured Hessian (shares minimise's results)
     # 7: stability, implicit derivatives, extrapolation
     "stability": 7,
@@ -65,11 +66,22 @@ LAYERS = {
     # 11-14: figures, the dynamics' figures and films, the paper's reproduction, the command line
     "figures": 11,
     "dynamics_plot": 12,
+    "drop_plot": 12,  # figures of finite drops
     "reproduce": 13,
     "cli": 14,
     "__main__": 15,
 }
-DRIVERS = {"sweep", "design", "stored", "figures", "dynamics_plot", "reproduce", "cli", "__main__"}
+DRIVERS = {
+    "sweep",
+    "design",
+    "stored",
+    "figures",
+    "dynamics_plot",
+    "drop_plot",
+    "reproduce",
+    "cli",
+    "__main__",
+}
 
 
 def _modules():

@@ -1,0 +1,400 @@
+"""Quasi-static protocols for a drop on a row of hairs: place and relax one drop, and grow and
+shrink its area to trace the hysteresis loop of both edges (host level; every solve is the one
+jitted :func:`jaxhair.drop.solve` program of the row's shape, so nothing recompiles per step).
+
+An edge that can no longer stay where it is (its margin < 0, :class:`jaxhair.drop.Margins`)
+jumps by one hair: outward where it advances (the cap passes onto the outer face, or touches
+down on the next tip), inward where it recedes (its tip dewets), and the drop is re-minimised
+at the same area. The area where an edge lets go is found by bisection between the last step
+where it held and the first where it failed (``refine`` halvings), so the advancing and
+receding angles do not depend on the step size. The path of a contact sliding down an outer
+face is not resolved: the jump lands on the next configuration pinned at tips.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from typing import NamedTuple
+
+import jax.numpy as jnp
+import numpy as np
+
+from jaxhair.drop.cap import cap_area
+from jaxhair.drop.model import layout
+from jaxhair.drop.solve import DropResult, solve
+from jaxhair.params import HairParams
+from jaxhair.results import RESULTS, primary
+
+__all__ = [
+    "Drop",
+    "Loop",
+    "check_drop_args",
+    "default_span",
+    "equilibrium",
+    "hysteresis",
+    "loop_summary",
+]
+
+_EDGE_CODES = RESULTS.edge_advances | RESULTS.edge_recedes
+
+
+def _FATAL_NAME(code):  # noqa: N802 - reads as a table lookup
+    """The name of the most important finding that ends a protocol (host side)."""
+    names = {v: k for k, v in vars(RESULTS).items() if not k.startswith("_")}
+    return names[primary(int(code))]
+
+
+class Drop(NamedTuple):
+    """A drop at equilibrium on a row: its edge hairs ``i_left``, ``i_right``, the solve
+    (:class:`jaxhair.drop.DropResult`), the jumps made to get there (list of dicts) and
+    ``stopped``: '' or why no pinned configuration was reached ('row_end': an edge reached the
+    end of the row; 'too_small': the drop receded to one gap and still recedes; 'jumps': more
+    jumps than hairs; in a protocol also the name of a finding of the solve that ends it, e.g.
+    'depinned', 'floods', 'unstable', 'max_iter': the drop is no longer on F tips)."""
+
+    i_left: int
+    i_right: int
+    result: DropResult
+    jumps: list
+    stopped: str
+
+
+def check_drop_args(n_hairs, area, D, steps=None, area_max=None, span=None):
+    """Host-side checks (``ValueError`` naming the parameter and its range): n_hairs in [3, 512];
+    area > 0 and small enough for the row (its half-disc on all n_hairs - 1 gaps, the largest
+    sensible cap); steps >= 1; area_max > area; span in [1, n_hairs - 1]."""
+    if not 3 <= int(n_hairs) <= 512:
+        raise ValueError(f"hairs = {n_hairs} is outside the allowed range [3, 512]")
+    most = 0.5 * math.pi * (0.5 * (int(n_hairs) - 1) * D) ** 2
+    for name, a in (("area", area), ("area_max", area_max)):
+        if a is not None and not (math.isfinite(a) and 0.0 < a <= most):
+            raise ValueError(
+                f"{name} = {a} is outside the allowed range (0, {most:.6g}] L^2 (a half disc on "
+                f"the row's {int(n_hairs) - 1} gaps of width D = {D})"
+            )
+    if area_max is not None and not area_max > area:
+        raise ValueError(f"area_max = {area_max} must exceed area_min = {area}")
+    if steps is not None and not 1 <= int(steps) <= 100000:
+        raise ValueError(f"steps = {steps} is outside the allowed range [1, 100000]")
+    if span is not None and not 1 <= int(span) <= int(n_hairs) - 1:
+        raise ValueError(f"span = {span} is outside the allowed range [1, {int(n_hairs) - 1}]")
+
+
+def default_span(area, D, n_hairs) -> int:
+    """The number of gaps K whose cap on straight hairs (chord K D, flat gaps) is nearest
+    90 deg for this area: K ~ (2 / D) sqrt(2 A / pi), at most n_hairs - 1."""
+    best, best_err = 1, math.inf
+    for k in range(1, int(n_hairs)):
+        c = k * D
+        phi = _phi_of_area(area, c)
+        err = abs(phi - 0.5 * math.pi)
+        if err < best_err:
+            best, best_err = k, err
+    return best
+
+
+def _phi_of_area(area, c):
+    lo, hi = 1e-6, math.pi - 1e-6
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        if float(cap_area(c, mid)) < area:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def _edge_events(m):
+    """Which edges must jump: (left_advance, left_recede, right_advance, right_recede)."""
+    la = bool(m.advance_left < 0) or bool(m.touch_left < 0)
+    ra = bool(m.advance_right < 0) or bool(m.touch_right < 0)
+    return la, bool(m.recede_left < 0), ra, bool(m.recede_right < 0)
+
+
+def _solve(q, params, n_hairs, il, ir, area):
+    return solve(q, params, layout(n_hairs, il, ir, area, q.dtype))
+
+
+def _relax(q, params, n_hairs, il, ir, area, jumps, step=None):
+    """Jump edges until the drop holds (or cannot: the reason string)."""
+    for _ in range(2 * n_hairs):
+        r = _solve(q, params, n_hairs, il, ir, area)
+        la, lr, ra, rr = _edge_events(r.margins)
+        if not (la or lr or ra or rr):
+            return r, il, ir, ""
+        m = r.margins
+        new_il = il - 1 if la else (il + 1 if lr else il)
+        new_ir = ir + 1 if ra else (ir - 1 if rr else ir)
+        if new_il < 0 or new_ir > n_hairs - 1:
+            return r, il, ir, "row_end"
+        if new_ir - new_il < 1:
+            return r, il, ir, "too_small"
+        for side, adv, rec, theta in (
+            ("left", la, lr, m.theta_left),
+            ("right", ra, rr, m.theta_right),
+        ):
+            if adv or rec:
+                jumps.append(
+                    {
+                        "step": step,
+                        "edge": side,
+                        "kind": "advance" if adv else "recede",
+                        "area": float(area),
+                        "theta_deg": float(theta) * 180.0 / math.pi,
+                    }
+                )
+        il, ir, q = new_il, new_ir, r.q
+    return r, il, ir, "jumps"
+
+
+def equilibrium(
+    theta, w, D, omega=0.0, *, n_hairs=24, area, span=None, n_segments=8, dtype=None
+) -> Drop:
+    """One equilibrium drop of liquid area ``area`` [L^2] on a row of ``n_hairs`` hairs
+    (theta, omega in rad): placed on the tips over ``span`` gaps (default
+    :func:`default_span`), centred on the row, on straight hairs, relaxed by Newton and by edge
+    jumps until both edges hold."""
+    check_drop_args(n_hairs, area, D, span=span)
+    k = default_span(area, D, n_hairs) if span is None else int(span)
+    il = (int(n_hairs) - 1 - k) // 2
+    params = HairParams(
+        jnp.asarray(theta, dtype),
+        jnp.asarray(w, dtype),
+        jnp.asarray(D, dtype),
+        jnp.asarray(omega, dtype),
+    )
+    dtype = jnp.result_type(float) if dtype is None else dtype
+    q0 = jnp.zeros((int(n_hairs), int(n_segments)), dtype)
+    jumps = []
+    r, il, ir, stopped = _relax(q0, params, int(n_hairs), il, il + k, area, jumps)
+    return Drop(il, ir, r, jumps, stopped)
+
+
+class Loop(NamedTuple):
+    """A quasi-static area protocol (numpy arrays, one entry per recorded step: the shrink branch
+    from area_max, then the grow branch back to it).
+
+    Attributes:
+        area, branch: the step's area [L^2] and -1 (shrinking) / +1 (growing).
+        theta_left, theta_right: apparent angles at each edge [rad].
+        x_left, x_right: the edge tips' positions [L] (x of the contact line).
+        i_left, i_right: the edge hairs.
+        pressure, energy: P [gamma/L] and E [gamma L] per step.
+        area_error: |A(q) - A| per step [L^2] (the constraint's residual).
+        reason: the solve's RESULTS code per step (edge codes cleared: they caused the jumps).
+        jumps: list of dicts (step, edge, kind, area, theta_deg) at the refined jump areas.
+        stopped: '' or why the protocol ended early (:class:`Drop`).
+    """
+
+    area: np.ndarray
+    branch: np.ndarray
+    theta_left: np.ndarray
+    theta_right: np.ndarray
+    x_left: np.ndarray
+    x_right: np.ndarray
+    i_left: np.ndarray
+    i_right: np.ndarray
+    pressure: np.ndarray
+    energy: np.ndarray
+    area_error: np.ndarray
+    reason: np.ndarray
+    jumps: list
+    stopped: str
+
+
+def _refine(q, params, n_hairs, il, ir, a_hold, a_fail, halvings):
+    """Bisect the area between a_hold (both edges hold) and a_fail (an edge fails) on the same
+    span; returns (the area just before the jump, its result, the area just after)."""
+    r_hold = _solve(q, params, n_hairs, il, ir, a_hold)
+    for _ in range(halvings):
+        mid = 0.5 * (a_hold + a_fail)
+        r = _solve(r_hold.q, params, n_hairs, il, ir, mid)
+        if any(_edge_events(r.margins)):
+            a_fail = mid
+        else:
+            a_hold, r_hold = mid, r
+    return a_hold, r_hold, a_fail
+
+
+def hysteresis(
+    theta,
+    w,
+    D,
+    omega=0.0,
+    *,
+    n_hairs=24,
+    area_min,
+    area_max,
+    steps=200,
+    span=None,
+    n_segments=8,
+    refine=12,
+    progress=False,
+    dtype=None,
+) -> Loop:
+    """The hysteresis loop of a drop (angles in rad, areas in L^2): placed at ``area_max`` (on
+    ``span`` gaps, default :func:`default_span`), shrunk to ``area_min`` in ``steps`` steps (its
+    edges recede) and grown back to ``area_max`` (they advance, if they can), as a needle in the
+    drop would; each step a constrained minimum continued from the last; edges jump where they
+    let go (module docstring), the jump areas refined by ``refine`` bisections. ``progress``
+    prints a bar to stderr. Returns :class:`Loop`."""
+    check_drop_args(n_hairs, area_min, D, steps=steps, area_max=area_max, span=span)
+    n_hairs = int(n_hairs)
+    start = equilibrium(
+        theta,
+        w,
+        D,
+        omega,
+        n_hairs=n_hairs,
+        area=area_max,
+        span=span,
+        n_segments=n_segments,
+        dtype=dtype,
+    )
+    params = HairParams(
+        jnp.asarray(theta, dtype),
+        jnp.asarray(w, dtype),
+        jnp.asarray(D, dtype),
+        jnp.asarray(omega, dtype),
+    )
+    grow = np.linspace(area_min, area_max, int(steps) + 1)
+    schedule = [(a, -1) for a in grow[::-1]] + [(a, 1) for a in grow[1:]]
+    rows, jumps = [], []
+    il, ir, r = start.i_left, start.i_right, start.result
+    stopped = start.stopped
+    a_prev = float(area_max)
+    bar = _Progress(len(schedule)) if progress else None
+    for k, (a, branch) in enumerate(schedule):
+        if stopped:
+            break
+        r_new = _solve(r.q, params, n_hairs, il, ir, a)
+        if any(_edge_events(r_new.margins)):
+            a_hold, r_hold, a_fail = _refine(r.q, params, n_hairs, il, ir, a_prev, a, refine)
+            before = len(jumps)
+            _, il, ir, stopped = _relax(r_hold.q, params, n_hairs, il, ir, a_fail, jumps, k)
+            for j in jumps[before:]:  # the angles where the edge let go
+                j["theta_deg"] = (
+                    float(
+                        r_hold.margins.theta_left
+                        if j["edge"] == "left"
+                        else r_hold.margins.theta_right
+                    )
+                    * 180.0
+                    / math.pi
+                )
+            if stopped:
+                break
+            r_new, il, ir, stopped = _relax(r_hold.q, params, n_hairs, il, ir, a, jumps, k)
+        r = r_new
+        a_prev = float(a)
+        m = r.margins
+        fatal = int(r.reason) & ~_EDGE_CODES
+        if fatal:  # not a drop pinned at tips any more: record this step and stop
+            stopped = _FATAL_NAME(fatal)
+        rows.append(
+            (
+                a,
+                branch,
+                float(m.theta_left),
+                float(m.theta_right),
+                float(r.tip_x[il]),
+                float(r.tip_x[ir]),
+                il,
+                ir,
+                float(m.pressure),
+                float(r.energy),
+                abs(float(r.area) - a),
+                int(r.reason) & ~_EDGE_CODES,
+            )
+        )
+        if bar:
+            bar.update(k + 1)
+    if bar:
+        bar.close()
+    cols = list(zip(*rows, strict=True)) if rows else [[] for _ in range(12)]
+    return Loop(
+        np.asarray(cols[0], float),
+        np.asarray(cols[1], int),
+        np.asarray(cols[2], float),
+        np.asarray(cols[3], float),
+        np.asarray(cols[4], float),
+        np.asarray(cols[5], float),
+        np.asarray(cols[6], int),
+        np.asarray(cols[7], int),
+        np.asarray(cols[8], float),
+        np.asarray(cols[9], float),
+        np.asarray(cols[10], float),
+        np.asarray(cols[11], int),
+        jumps,
+        stopped,
+    )
+
+
+class _Progress:
+    """A one-line progress bar on stderr."""
+
+    def __init__(self, total):
+        self.total, self.out = total, sys.stderr
+
+    def update(self, k):
+        n = int(40 * k / self.total)
+        self.out.write(f"\rhysteresis [{'#' * n}{'.' * (40 - n)}] {k}/{self.total}")
+        self.out.flush()
+
+    def close(self):
+        self.out.write("\n")
+
+
+def loop_summary(loop: Loop) -> dict:
+    """Advancing and receding angles per edge [deg] (the median over that edge's jumps of each
+    kind; None where it did not happen, then the extreme angle reached on that branch is given
+    as a bound), the hysteresis per edge, and the 2D retention force per unit gamma in each
+    direction: moving right (right edge advancing, left edge receding)
+    f = cos(theta_R,left) - cos(theta_A,right), and moving left likewise; None where an angle
+    is missing (the bound is then in ``*_bound``). ``retention_force_bounds`` brackets it where
+    the advancing angle was not reached: between the value at the largest angle seen and at
+    180 deg (in 2D a cap pinned on tips at one height never exceeds it)."""
+    out = {}
+    deg = 180.0 / math.pi
+    for edge in ("left", "right"):
+        theta = getattr(loop, f"theta_{edge}")
+        for kind, branch, pick in (("advance", 1, np.max), ("recede", -1, np.min)):
+            vals = [j["theta_deg"] for j in loop.jumps if j["edge"] == edge and j["kind"] == kind]
+            key = "advancing_deg" if kind == "advance" else "receding_deg"
+            out.setdefault(key, {})[edge] = float(np.median(vals)) if vals else None
+            on = theta[loop.branch == branch]
+            bound = float(pick(on) * deg) if on.size else None
+            out.setdefault(key.replace("_deg", "_bound_deg"), {})[edge] = None if vals else bound
+    out["hysteresis_deg"] = {
+        e: (out["advancing_deg"][e] - out["receding_deg"][e])
+        if out["advancing_deg"][e] is not None and out["receding_deg"][e] is not None
+        else None
+        for e in ("left", "right")
+    }
+
+    def force(rear, front):
+        r, a = out["receding_deg"][rear], out["advancing_deg"][front]
+        if r is None or a is None:
+            return None
+        return math.cos(r / deg) - math.cos(a / deg)
+
+    out["retention_force"] = {"right": force("left", "right"), "left": force("right", "left")}
+
+    def bounds(rear, front):
+        # theta_A not reached: it lies between the largest angle seen and 180 deg
+        r = out["receding_deg"][rear]
+        a = out["advancing_deg"][front]
+        a_lo = a if a is not None else out["advancing_bound_deg"][front]
+        if r is None or a_lo is None:
+            return None
+        hi = 180.0 if out["advancing_deg"][front] is None else a_lo
+        return [math.cos(r / deg) - math.cos(a_lo / deg), math.cos(r / deg) - math.cos(hi / deg)]
+
+    out["retention_force_bounds"] = {
+        "right": bounds("left", "right"),
+        "left": bounds("right", "left"),
+    }
+    out["jumps"] = len(loop.jumps)
+    out["stopped"] = loop.stopped
+    return out
