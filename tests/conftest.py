@@ -9,12 +9,14 @@
   suite; programs needed again come back from the persistent cache;
 - faulthandler dumps every thread's stack on a crash, and pytest-timeout (configured in
   pyproject.toml) fails a hung test with its stack instead of eating CI's time;
-- XLA:CPU's LLVM backend at optimisation level 1 (``--xla_backend_optimization_level=1`` in
+- XLA:CPU's LLVM backend at optimisation level 0 (``--xla_backend_optimization_level=0`` in
   ``XLA_FLAGS``, unless the caller names a level; subprocesses of the tests inherit it): the
-  suite is compile-bound, and the level cut its CPU time by ~25 % (measured on test_pressure.py
-  + test_laplace.py: 127 -> 95 CPU s, test_dynamics.py 79 -> 60 s at level 0; benchmarks/
-  TESTSUITE.md). It changes how XLA's generated code is optimised, not what it computes (IEEE
-  arithmetic at every level, no fast-math); the library's own settings are untouched.
+  suite is compile-bound. Level 1 cut its CPU time by ~25 % against the default (measured on
+  test_pressure.py + test_laplace.py: 127 -> 95 CPU s); level 0 cuts another 14-35 % (user CPU,
+  cold cache, one test each: a design derivative 48 -> 31 s, second-order convergence 67 -> 58 s,
+  the F chain's Gibbs margins 55 -> 36 s; benchmarks/TESTSUITE.md, eighth pass). It changes how
+  XLA's generated code is optimised, not what it computes (IEEE arithmetic at every level, no
+  fast-math); the library's own settings are untouched.
 """
 
 import faulthandler
@@ -23,7 +25,7 @@ import os
 
 if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
     os.environ["XLA_FLAGS"] = (
-        os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=1"
+        os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0"
     ).strip()
 
 import jax  # noqa: E402
