@@ -72,6 +72,7 @@ nav:
       - Exact core: benchmarks/ANALYTIC.md
       - Dynamics: benchmarks/DYNAMICS.md
       - Pressure: benchmarks/PRESSURE.md
+      - Finite drops: benchmarks/DROPS.md
       - Test suite: benchmarks/TESTSUITE.md
   - Reliability: reliability.md
   - Architecture: ARCHITECTURE.md
