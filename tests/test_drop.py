@@ -313,3 +313,20 @@ def test_cli_bad_input(argv, word, tmp_path, capsys):
     assert len(err.splitlines()) == 1 and word in err
     assert "range" in err or "exceed" in err
     assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "kwargs, word",
+    [
+        ({"theta": 4.0}, "theta"),
+        ({"w": -1.0}, "w"),
+        ({"n_hairs": 2}, "hairs"),
+        ({"area": 0.0}, "area"),
+        ({"span": 0}, "span"),
+    ],
+)
+def test_api_bad_input_names_the_parameter(kwargs, word):
+    """The Python entry point validates on the host: ValueError naming the parameter."""
+    args = {"theta": 2.0, "w": 1.0, "D": 2.0, "n_hairs": M, "area": 20.0, **kwargs}
+    with pytest.raises(ValueError, match=word):
+        drop.equilibrium(args.pop("theta"), args.pop("w"), args.pop("D"), **args)

@@ -23,7 +23,7 @@ import numpy as np
 from jaxhair.drop.cap import cap_area
 from jaxhair.drop.model import layout
 from jaxhair.drop.solve import DropResult, solve
-from jaxhair.params import HairParams
+from jaxhair.params import HairParams, Scene, validate_params
 from jaxhair.results import RESULTS, primary
 
 __all__ = [
@@ -79,6 +79,17 @@ def check_drop_args(n_hairs, area, D, steps=None, area_max=None, span=None):
         raise ValueError(f"steps = {steps} is outside the allowed range [1, 100000]")
     if span is not None and not 1 <= int(span) <= int(n_hairs) - 1:
         raise ValueError(f"span = {span} is outside the allowed range [1, {int(n_hairs) - 1}]")
+
+
+def _hair_params(theta, w, D, omega, dtype):
+    """Validated scalar hair parameters (ValueError naming theta, w, D or omega and its range)."""
+    params = HairParams(
+        jnp.asarray(theta, dtype),
+        jnp.asarray(w, dtype),
+        jnp.asarray(D, dtype),
+        jnp.asarray(omega, dtype),
+    )
+    return validate_params(Scene("P1", tilted=True), params)
 
 
 def default_span(area, D, n_hairs) -> int:
@@ -158,12 +169,7 @@ def equilibrium(
     check_drop_args(n_hairs, area, D, span=span)
     k = default_span(area, D, n_hairs) if span is None else int(span)
     il = (int(n_hairs) - 1 - k) // 2
-    params = HairParams(
-        jnp.asarray(theta, dtype),
-        jnp.asarray(w, dtype),
-        jnp.asarray(D, dtype),
-        jnp.asarray(omega, dtype),
-    )
+    params = _hair_params(theta, w, D, omega, dtype)
     dtype = jnp.result_type(float) if dtype is None else dtype
     q0 = jnp.zeros((int(n_hairs), int(n_segments)), dtype)
     jumps = []
@@ -252,12 +258,7 @@ def hysteresis(
         n_segments=n_segments,
         dtype=dtype,
     )
-    params = HairParams(
-        jnp.asarray(theta, dtype),
-        jnp.asarray(w, dtype),
-        jnp.asarray(D, dtype),
-        jnp.asarray(omega, dtype),
-    )
+    params = _hair_params(theta, w, D, omega, dtype)
     grow = np.linspace(area_min, area_max, int(steps) + 1)
     schedule = [(a, -1) for a in grow[::-1]] + [(a, 1) for a in grow[1:]]
     rows, jumps = [], []
