@@ -922,27 +922,9 @@ def cmd_drop(args):
     from jaxhair import drop as dr
 
     t0 = time.perf_counter()
-    d = dr.equilibrium(
-        args.theta * DEG,
-        args.w,
-        args.D,
-        args.omega * DEG,
-        n_hairs=args.row_hairs,
-        area=args.area,
-        span=args.span,
-        n_segments=args.drop_segments,
-    )
+    d = dr.equilibrium(*_drop_inputs(args), area=args.area, **_drop_options(args))
     out = _drop_block(d, args.D)
-    out["parameters"] = {
-        "theta_deg": args.theta,
-        "w": args.w,
-        "D": args.D,
-        "omega_deg": args.omega,
-        "hairs": args.row_hairs,
-        "area": args.area,
-        "segments": args.drop_segments,
-        "wall_s": time.perf_counter() - t0,
-    }
+    out["parameters"] = _drop_parameters(args, t0, area=args.area)
     if args.out:
         from jaxhair import drop_plot, figures
 
@@ -959,6 +941,30 @@ def cmd_drop(args):
     return 0
 
 
+def _drop_inputs(args):
+    """(theta [rad], w, D, omega [rad]) of the drop commands."""
+    return args.theta * DEG, args.w, args.D, args.omega * DEG
+
+
+def _drop_options(args):
+    """The row's options shared by the drop commands."""
+    return {"n_hairs": args.row_hairs, "span": args.span, "n_segments": args.drop_segments}
+
+
+def _drop_parameters(args, t0, **extra):
+    """The parameters block of the drop commands' JSON (and of their figures' .json)."""
+    return {
+        "theta_deg": args.theta,
+        "w": args.w,
+        "D": args.D,
+        "omega_deg": args.omega,
+        "hairs": args.row_hairs,
+        **extra,
+        "segments": args.drop_segments,
+        "wall_s": time.perf_counter() - t0,
+    }
+
+
 def _drop_title(args):
     return (
         f"theta = {args.theta} deg, w = {args.w}, D = {args.D}, Omega = {args.omega} deg, "
@@ -972,17 +978,12 @@ def cmd_hysteresis(args):
 
     t0 = time.perf_counter()
     loop = dr.hysteresis(
-        args.theta * DEG,
-        args.w,
-        args.D,
-        args.omega * DEG,
-        n_hairs=args.row_hairs,
+        *_drop_inputs(args),
         area_min=args.area_min,
         area_max=args.area_max,
         steps=args.steps,
-        span=args.span,
-        n_segments=args.drop_segments,
         progress=not args.quiet,
+        **_drop_options(args),
     )
     out = dr.loop_summary(loop)
     out["jumps"] = loop.jumps
@@ -996,18 +997,9 @@ def cmd_hysteresis(args):
         "i_right": loop.i_right.tolist(),
         "pressure": loop.pressure.tolist(),
     }
-    out["parameters"] = {
-        "theta_deg": args.theta,
-        "w": args.w,
-        "D": args.D,
-        "omega_deg": args.omega,
-        "hairs": args.row_hairs,
-        "area_min": args.area_min,
-        "area_max": args.area_max,
-        "steps": args.steps,
-        "segments": args.drop_segments,
-        "wall_s": time.perf_counter() - t0,
-    }
+    out["parameters"] = _drop_parameters(
+        args, t0, area_min=args.area_min, area_max=args.area_max, steps=args.steps
+    )
     if args.out:
         from jaxhair import drop_plot, figures
 

@@ -313,23 +313,10 @@ def hysteresis(
             bar.update(k + 1)
     if bar:
         bar.close()
-    cols = list(zip(*rows, strict=True)) if rows else [[] for _ in range(12)]
-    return Loop(
-        np.asarray(cols[0], float),
-        np.asarray(cols[1], int),
-        np.asarray(cols[2], float),
-        np.asarray(cols[3], float),
-        np.asarray(cols[4], float),
-        np.asarray(cols[5], float),
-        np.asarray(cols[6], int),
-        np.asarray(cols[7], int),
-        np.asarray(cols[8], float),
-        np.asarray(cols[9], float),
-        np.asarray(cols[10], float),
-        np.asarray(cols[11], int),
-        jumps,
-        stopped,
-    )
+    # one dtype per recorded column, in the order of the row tuple above
+    kinds = (float, int, float, float, float, float, int, int, float, float, float, int)
+    cols = list(zip(*rows, strict=True)) if rows else [[] for _ in kinds]
+    return Loop(*(np.asarray(c, k) for c, k in zip(cols, kinds, strict=True)), jumps, stopped)
 
 
 class _Progress:
