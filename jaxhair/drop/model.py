@@ -30,7 +30,6 @@ __all__ = [
     "energy_at",
     "lagrangian",
     "layout",
-    "tip_lagrangian",
     "tip_parts",
     "tips",
 ]
@@ -122,13 +121,6 @@ def tip_parts(x, z, bending, where: DropLayout) -> _Parts:
     cross = x[:-1] * z[1:] - x[1:] * z[:-1]
     polygon = 0.5 * (jnp.sum(where.under * cross) + (xr * zl - xl * zr))
     return _Parts(c, c_gap, polygon, bending)
-
-
-def tip_lagrangian(x, z, phi, multiplier, where: DropLayout):
-    """The interfaces' part of :func:`lagrangian` as a function of the tips and phi (no
-    bending)."""
-    parts = tip_parts(x, z, 0.0, where)
-    return _energy_of(parts, phi) - multiplier * (_area_of(parts, phi) - where.area)
 
 
 def _area_of(parts: _Parts, phi):
