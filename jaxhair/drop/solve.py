@@ -9,7 +9,6 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from jaxhair.chain import fixed_mesh
 from jaxhair.drop import cap
 from jaxhair.drop.margins import Margins, margins
 from jaxhair.drop.model import (
@@ -88,9 +87,9 @@ def _reduced(params: HairParams, where: DropLayout, shape):
     n_hairs, n_seg = shape
     roots = params.D * jnp.arange(n_hairs)
 
-    def tip_one(q_row):  # one hair's tip relative to its root
-        g = fixed_mesh.geometry(q_row[None, :], params.omega)
-        tip = jnp.stack([g.x[0, -1], g.z[0, -1]])
+    def tip_one(q_row):  # one hair's tip relative to its root (a row of one hair, rooted at 0)
+        t = tips(q_row[None, :], params)
+        tip = jnp.stack([t.x[0], t.z[0]])
         return tip, tip
 
     def tip_jet(q_row):  # (tip, d tip / dq, d2 tip / dq2) with one trace of the geometry
@@ -144,12 +143,6 @@ def _reduced(params: HairParams, where: DropLayout, shape):
         return _energy_of(parts, phi), g, hred
 
     return value, derivatives
-
-
-def _chord(x, z, where):
-    dx = jnp.dot(where.right - where.left, x)
-    dz = jnp.dot(where.right - where.left, z)
-    return jnp.sqrt(dx * dx + dz * dz)
 
 
 def _newton(value, derivatives, x0, gtol, max_iter):
