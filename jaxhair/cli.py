@@ -878,13 +878,12 @@ def _drop_block(drop, D):
     """The JSON block of one drop (jaxhair.drop.Drop)."""
     import numpy as np
 
+    from jaxhair.drop import states
     from jaxhair.results import message
 
     r, m = drop.result, drop.result.margins
-    n_hairs = int(np.asarray(r.q).shape[0])
     il, ir = drop.i_left, drop.i_right
-    hairs = ["edge" if n in (il, ir) else ("wet" if il < n < ir else "dry") for n in range(n_hairs)]
-    gaps = ["F" if il <= g < ir else "dry" for g in range(n_hairs - 1)]
+    hairs, gaps = states(il, ir, drop.gap_codes)
     deg = lambda v: _num(float(v) / DEG)  # noqa: E731
     return {
         "theta_app_left_deg": deg(m.theta_left),
@@ -913,6 +912,7 @@ def _drop_block(drop, D):
             "recede_right": deg(m.recede_right),
         },
         "tip_psi_deg": [deg(v) for v in np.asarray(r.tip_psi)],
+        "contacts": np.asarray(r.contacts).tolist(),
         "jumps": drop.jumps,
     }
 
@@ -996,6 +996,10 @@ def cmd_hysteresis(args):
         "i_left": loop.i_left.tolist(),
         "i_right": loop.i_right.tolist(),
         "pressure": loop.pressure.tolist(),
+        "gap_states": [
+            dr.states(il, ir, codes)[1]
+            for il, ir, codes in zip(loop.i_left, loop.i_right, loop.gap_codes, strict=True)
+        ],
     }
     out["parameters"] = _drop_parameters(
         args, t0, area_min=args.area_min, area_max=args.area_max, steps=args.steps

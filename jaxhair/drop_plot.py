@@ -16,7 +16,6 @@ import numpy as np  # noqa: E402
 
 from jaxhair.chain import fixed_mesh  # noqa: E402
 from jaxhair.drop import Drop, Loop, loop_summary  # noqa: E402
-from jaxhair.drop.cap import cap_curvature  # noqa: E402
 
 __all__ = ["draw_drop", "plot_drop", "plot_loop"]
 
@@ -45,9 +44,18 @@ def _arc(xa, za, xb, zb, phi, bulge_left=True, n=80):
     return cx + radius * np.cos(t), cz + radius * np.sin(t)
 
 
+def _above(xs, zs, root, point, c):
+    """Points of one hair from its contact at arc length ``c`` (position ``point``) to its
+    tip."""
+    s = np.linspace(0.0, 1.0, xs.shape[0])
+    keep = s > c
+    return np.concatenate([[point[0]], root + xs[keep]]), np.concatenate([[point[1]], zs[keep]])
+
+
 def draw_drop(ax, drop: Drop, D, omega=0.0):
-    """Draw the row (dry hairs grey, wetted ones dark), the cap, the sagging gap arcs and the
-    liquid on ``ax``; equal axes, lengths in L."""
+    """Draw the row (dry hairs grey, wetted ones dark), the cap, the gap arcs sagging between
+    their contacts (at the tips, or slid down a hair: a partially suspended gap) and the liquid
+    on ``ax``; equal axes, lengths in L."""
     r = drop.result
     q = np.asarray(r.q)
     geo = fixed_mesh.geometry(q, omega)
@@ -55,22 +63,35 @@ def draw_drop(ax, drop: Drop, D, omega=0.0):
     n_hairs = q.shape[0]
     il, ir = drop.i_left, drop.i_right
     tx, tz = np.asarray(r.tip_x), np.asarray(r.tip_z)
+    contacts = np.clip(np.asarray(r.contacts), 0.0, 1.0)
+    roots = D * np.arange(n_hairs)
+    xa, za = fixed_mesh.contact_points(geo, np.concatenate([contacts[:, 0], [1.0]]))
+    xb, zb = fixed_mesh.contact_points(geo, np.concatenate([[1.0], contacts[:, 1]]))
+    xa, za = roots + np.asarray(xa), np.asarray(za)  # hair n's right contact: gap n's a
+    xb, zb = roots + np.asarray(xb), np.asarray(zb)  # hair n's left contact: gap n - 1's b
     phi = float(r.margins.phi)
     xc, zc = _arc(tx[il], tz[il], tx[ir], tz[ir], phi, True)
-    lower_x, lower_z = [], []
-    c = math.hypot(tx[ir] - tx[il], tz[ir] - tz[il])
-    kappa = float(cap_curvature(c, phi))
-    for g in range(ir - 1, il - 1, -1):  # back along the gaps, right to left
-        cg = math.hypot(tx[g + 1] - tx[g], tz[g + 1] - tz[g])
+    kappa = float(r.margins.pressure)
+    arcs, lower = [], []  # the liquid's lower boundary, left to right
+    for g in range(il, ir):
+        down = _above(xs[g], zs[g], roots[g], (xa[g], za[g]), contacts[g, 0])
+        lower.append((down[0][::-1], down[1][::-1]))
+        cg = math.hypot(xb[g + 1] - xa[g], zb[g + 1] - za[g])
         alpha = math.asin(min(1.0, 0.5 * kappa * cg))
-        gx, gz = _arc(tx[g], tz[g], tx[g + 1], tz[g + 1], max(alpha, 1e-9), False, 30)
-        lower_x.append(gx[::-1])
-        lower_z.append(gz[::-1])
+        arc = _arc(xa[g], za[g], xb[g + 1], zb[g + 1], max(alpha, 1e-9), False, 30)
+        arcs.append(arc)
+        lower.append(arc)
+        up = _above(xs[g + 1], zs[g + 1], roots[g + 1], (xb[g + 1], zb[g + 1]), contacts[g, 1])
+        lower.append(up)
+    lower_x = [seg[0] for seg in lower[::-1]]
+    lower_z = [seg[1] for seg in lower[::-1]]
+    lower_x = [x[::-1] for x in lower_x]
+    lower_z = [z[::-1] for z in lower_z]
     px = np.concatenate([xc, *lower_x])
     pz = np.concatenate([zc, *lower_z])
     ax.fill(px, pz, color="#9ecae1", alpha=0.7, lw=0)
     ax.plot(xc, zc, color="#08519c", lw=1.5)
-    for gx, gz in zip(lower_x, lower_z, strict=True):
+    for gx, gz in arcs:
         ax.plot(gx, gz, color="#08519c", lw=1.0)
     for n in range(n_hairs):
         wet = il <= n <= ir

@@ -89,6 +89,7 @@ class RESULTS:
     edge_advances = 33554432
     edge_recedes = 67108864
     cap_out_of_range = 134217728
+    contact_at_tip = 268435456
 
 
 _MESSAGES = {
@@ -133,6 +134,8 @@ _MESSAGES = {
     "the edge hair's tip, which dewets",
     RESULTS.cap_out_of_range: "no cap on this span holds the drop's area (half-angle at its bound: "
     "too little liquid for the span, or far too much)",
+    RESULTS.contact_at_tip: "a contact sliding in a gap under a drop climbed back to its hair's "
+    "tip (it pins there: the protocol re-solves with it pinned)",
     RESULTS.trust_region: "Newton's shift mu grew past max_shift without a decrease of the "
     "energy (no descent from the structured Hessian even close to steepest descent)",
 }
@@ -162,6 +165,7 @@ PRECEDENCE = (
     RESULTS.cap_out_of_range,
     RESULTS.edge_advances,
     RESULTS.edge_recedes,
+    RESULTS.contact_at_tip,
     RESULTS.near_fold,
     RESULTS.not_stationary,
     RESULTS.saddle,

@@ -9,6 +9,7 @@ solver once."""
 
 from __future__ import annotations
 
+import importlib
 import math
 
 import jax
@@ -19,6 +20,7 @@ import pytest
 
 from jaxhair import drop, laplace, pressure
 from jaxhair.params import HairParams
+from jaxhair.results import RESULTS
 
 M, N = 12, 8
 DEG = math.pi / 180.0
@@ -71,35 +73,163 @@ def test_gap_arc_against_mpmath(u):
     assert float(area) == pytest.approx(float(R**2 * (a - mp.sin(a) * mp.cos(a))), rel=tol)
 
 
-def test_structured_hessian_against_autodiff_and_differences():
+@pytest.mark.parametrize("sliding", [False, True], ids=["pinned", "sliding"])
+def test_structured_hessian_against_autodiff_and_differences(sliding):
     """The solver's gradient and Hessian (the Lagrangian's on the constraint's tangent space,
-    assembled through the tips) at a random bent row under a drop, tilted: the gradient equals
-    autodiff of the reduced energy through the implicit cap angle (jax.grad of drop.energy, its
-    custom_jvp) to 1e-13, and central differences of the energy (step 1e-6: error ~1e-9); the
-    Hessian times four random directions equals central differences of the gradient (step
-    1e-6, error ~1e-9 relative to |H| ~ 1), and is symmetric."""
-    import importlib
-
+    assembled through the hairs' features) at a random bent row under a drop, tilted, with every
+    gap end pinned or with three contacts sliding (P1+, P1- and P2 gaps, at random heights):
+    the gradient equals autodiff of the reduced energy through the implicit cap angle (jax.grad
+    of drop.energy, its custom_jvp) to 1e-13, and central differences of the energy (step 1e-6:
+    error ~1e-9); on the variables (curvatures and sliding contacts) the Hessian equals
+    jax.hessian of the same reduced energy to 1e-10 and, times four random directions, central
+    differences of the gradient (step 1e-6, error ~1e-9 relative to |H| ~ 1); it is
+    symmetric; pinned contacts get no gradient and a diagonal above the rest's spectrum."""
     solve_mod = importlib.import_module("jaxhair.drop.solve")
     m, n = 5, 4
     p = _params(115.0, 1.3, 2.0, 7.0)
-    where = drop.layout(m, 1, 3, 6.0)
-    x = 0.1 * jax.random.normal(jax.random.PRNGKey(3), (m * n,))
+    free_a, free_b = ([0, 1, 0, 0], [0, 1, 1, 0]) if sliding else (None, None)
+    where = drop.layout(m, 1, 4, 8.0, free_a=free_a, free_b=free_b)
+    key = jax.random.PRNGKey(3)
+    q = 0.1 * jax.random.normal(key, (m * n,))
+    contacts = 0.6 + 0.3 * jax.random.uniform(jax.random.PRNGKey(5), (2 * (m - 1),))
+    x = jnp.concatenate([q, contacts])
+    var = np.concatenate([np.ones(m * n, bool), np.asarray(where.free_a) > 0.5])
+    var = np.concatenate([var, np.asarray(where.free_b) > 0.5])
+    assert var.sum() == m * n + (3 if sliding else 0)
     _, derivatives = solve_mod._reduced(p, where, (m, n))
     derivatives = jax.jit(derivatives)
     e, g, h = derivatives(x)
-    f = jax.jit(lambda v: drop.energy(v.reshape(m, n), p, where))
+
+    def reduced(v):
+        qq, cc = solve_mod._split(v, m, n)
+        return drop.energy(qq, p, where, cc)
+
+    f = jax.jit(reduced)
     assert float(e) == pytest.approx(float(f(x)), rel=1e-14)
     np.testing.assert_allclose(g, jax.jit(jax.grad(f))(x), atol=1e-13)
+    assert np.all(np.asarray(g)[~var] == 0.0)
     eps = 1e-6
-    basis = np.eye(m * n)
-    fd = [(f(x + eps * b) - f(x - eps * b)) / (2 * eps) for b in basis[:6]]
-    np.testing.assert_allclose(np.asarray(fd), np.asarray(g[:6]), atol=1e-8)
+    basis = np.eye(x.shape[0])[var]
+    fd = [(f(x + eps * b) - f(x - eps * b)) / (2 * eps) for b in basis[-6:]]
+    np.testing.assert_allclose(np.asarray(fd), np.asarray(g)[var][-6:], atol=1e-8)
     np.testing.assert_allclose(h, h.T, atol=1e-13)
-    dirs = jax.random.normal(jax.random.PRNGKey(4), (4, m * n))
+    hv = np.asarray(h)[np.ix_(var, var)]
+    np.testing.assert_allclose(hv, np.asarray(jax.hessian(f)(x))[np.ix_(var, var)], atol=1e-10)
+    assert np.all(np.diag(np.asarray(h))[~var] > np.abs(np.linalg.eigvalsh(hv)).max())
+    dirs = jax.random.normal(jax.random.PRNGKey(4), (4, x.shape[0])) * var
     for v in dirs:
         fd_h = (derivatives(x + eps * v)[1] - derivatives(x - eps * v)[1]) / (2 * eps)
-        np.testing.assert_allclose(fd_h, h @ v, atol=1e-7)
+        np.testing.assert_allclose(np.asarray(fd_h)[var], (h @ v)[var], atol=1e-7)
+
+
+def test_shoelace_to_the_tip_against_quadrature():
+    """A hair's shoelace integral int_c^1 (x dz - z dx) from a contact to its tip (the liquid
+    area above a sliding contact), exact for the mesh's circular-arc segments, against the
+    trapezoid rule on 20001 points of the same curve (error ~1e-10 at this bending): 1e-9,
+    for contacts at a node, inside segments, at the root and at the tip (0); the contact
+    points are the curve's points and the wetted lengths 1 - c."""
+    from jaxhair.chain import fixed_mesh
+    from jaxhair.drop import model
+
+    q = 0.6 * jax.random.normal(jax.random.PRNGKey(0), (N,))
+    omega = 0.1
+    geo = fixed_mesh.geometry(q[None], omega)
+    for c in (0.0, 0.33, 0.5, 0.875, 0.99, 1.0):
+        f = model.hair_features(q, jnp.asarray(c), jnp.asarray(0.25), omega)
+        s = np.linspace(c, 1.0, 20001)
+        many = fixed_mesh.Geometry(*(jnp.repeat(a, s.size, 0) for a in geo))
+        xs, zs = (np.asarray(v) for v in fixed_mesh.contact_points(many, jnp.asarray(s)))
+        trap = np.sum(
+            0.5 * (xs[:-1] + xs[1:]) * np.diff(zs) - 0.5 * (zs[:-1] + zs[1:]) * np.diff(xs)
+        )
+        assert float(f[6]) == pytest.approx(trap, abs=1e-9)
+        np.testing.assert_allclose(np.asarray(f[2:4]), [xs[0], zs[0]], atol=1e-15)
+        assert float(f[8]) == pytest.approx(1.0 - c, abs=1e-15)
+        assert float(f[9]) == pytest.approx(0.75, abs=1e-15)
+    assert float(model.hair_features(q, 1.0, 1.0, omega)[6]) == 0.0
+
+
+@pytest.fixture(scope="module")
+def depinned_drop():
+    """A drop on flexible, mildly hydrophobic hairs (theta_Y = 105 deg, w = 2): placed on F
+    tips, its gaps' ends fail the Gibbs test at the tips and slide down (P1 gaps), and the
+    protocol relaxes it to a state where every gap holds."""
+    d = drop.equilibrium(105.0 * DEG, 2.0, 2.0, n_hairs=M, area=50.0, n_segments=N)
+    pinned = _solve(_params(105.0, 2.0), d.i_left, d.i_right, 50.0)
+    return d, pinned
+
+
+def test_gaps_depin_into_partially_suspended_states(depinned_drop):
+    """The drop ends metastable with sliding contacts (P1+ on its left half, P1- on its right
+    half, F between them: the symmetric row breaks its symmetry in the middle pair of gaps,
+    where one gap's release relieves its mirror's), at its area to 1e-12; the same drop with
+    every gap end pinned at the tips fails the Gibbs test (depinned) and has the higher
+    energy."""
+    d, pinned = depinned_drop
+    r = d.result
+    assert d.stopped == "" and bool(r.metastable), int(r.reason)
+    codes = d.gap_codes[d.gap_codes >= 0]
+    half = codes.size // 2
+    assert np.any(codes[:half] == 1) and np.any(codes[half:] == 2)
+    assert set(codes[:half]) <= {0, 1} and set(codes[half:]) <= {0, 2}
+    assert abs(float(r.area) - 50.0) < 1e-12
+    assert int(pinned.reason) & RESULTS.depinned
+    assert float(r.energy) < float(pinned.energy)
+    hairs, gaps = drop.states(d.i_left, d.i_right, d.gap_codes)
+    assert hairs[d.i_left] == "edge" and gaps[d.i_left - 1] == "dry"
+    assert set(gaps) <= {"dry", *drop.GAP_STATES}
+
+
+def test_sliding_contacts_meet_their_hair_at_young_angle(depinned_drop):
+    """At every sliding contact the gap's arc (curvature P) meets the hair at theta_Y through
+    the liquid, Young's law, which the minimisation never imposes (it follows from the energy's
+    stationarity in the contact): angle between the arc's direction at the contact and the
+    hair's tangent there (toward the tip, the wet side) equal to theta_Y to 1e-7 rad (the
+    gradient is below 1e-10)."""
+    from jaxhair.chain import fixed_mesh
+
+    d, _ = depinned_drop
+    r = d.result
+    kappa = float(r.margins.pressure)
+    q = np.asarray(r.q)
+    geo = fixed_mesh.geometry(jnp.asarray(q), 0.0)
+    psi = np.asarray(geo.psi)
+    roots = 2.0 * np.arange(M)
+    cont = np.asarray(r.contacts)
+
+    def point(hair, s):
+        x, z = fixed_mesh.contact_points(
+            fixed_mesh.Geometry(*(a[hair : hair + 1] for a in geo)), jnp.asarray([s])
+        )
+        i = min(int(s * N), N - 1)
+        tangent_angle = psi[hair, i] + (psi[hair, i + 1] - psi[hair, i]) * (s * N - i)
+        return roots[hair] + float(x[0]), float(z[0]), tangent_angle
+
+    checked = 0
+    for g in np.nonzero(d.gap_codes > 0)[0]:
+        (xa, za, ta), (xb, zb, tb) = point(g, cont[g, 0]), point(g + 1, cont[g, 1])
+        chord = math.hypot(xb - xa, zb - za)
+        alpha = math.asin(0.5 * kappa * chord)
+        ex, ez = (xb - xa) / chord, (zb - za) / chord
+        for end, free in ((0, d.gap_codes[g] >= 2), (1, d.gap_codes[g] % 2 == 1)):
+            if not free:
+                continue
+            if end == 0:  # the arc leaves a turned clockwise from the chord (it sags)
+                ux, uz = (
+                    ex * math.cos(alpha) + ez * math.sin(alpha),
+                    ez * math.cos(alpha) - ex * math.sin(alpha),
+                )
+                t = ta
+            else:
+                ux, uz = (
+                    -ex * math.cos(alpha) + ez * math.sin(alpha),
+                    -ez * math.cos(alpha) - ex * math.sin(alpha),
+                )
+                t = tb
+            angle = math.acos(ux * math.sin(t) + uz * math.cos(t))
+            assert angle == pytest.approx(105.0 * DEG, abs=1e-7)
+            checked += 1
+    assert checked >= 2
 
 
 def test_rigid_receding_angle_closed_form():
@@ -251,9 +381,13 @@ def test_loop_vmap_and_one_program():
     does not recompile for new areas, spans or angles (one program per row shape)."""
     p = _params(120.0, 0.8)
     _solve(p, 3, 8, 30.0)
-    before = drop.solve._cache_size()
+    program = importlib.import_module("jaxhair.drop.solve")._solve
+    before = program._cache_size()
     _solve(_params(118.0, 0.7), 4, 7, 20.0)
-    assert drop.solve._cache_size() == before
+    # sliding contacts are traced too
+    where = drop.layout(M, 3, 8, 30.0, free_a=[0, 0, 0, 1] + [0] * 7)
+    drop.solve(jnp.zeros((M, N)), p, where, 0.9 * drop.pinned_contacts(M))
+    assert program._cache_size() == before
     m, n = 5, 4
     areas, spans = [5.0, 9.0], [(1, 3), (0, 4)]
     loop = [
@@ -330,3 +464,30 @@ def test_api_bad_input_names_the_parameter(kwargs, word):
     args = {"theta": 2.0, "w": 1.0, "D": 2.0, "n_hairs": M, "area": 20.0, **kwargs}
     with pytest.raises(ValueError, match=word):
         drop.equilibrium(args.pop("theta"), args.pop("w"), args.pop("D"), **args)
+
+
+def test_cli_drop_and_hysteresis_json(tmp_path, capsys):
+    """`jaxhair drop --json` reports the drop's gap and hair states and its contacts (the
+    depinned drop of the fixture: P1 gaps under it), matching the library's equilibrium to
+    1e-9; `jaxhair hysteresis --json` records every step's gap states; `--out` writes the
+    figures."""
+    import json
+
+    from jaxhair.cli import main
+
+    common = ["--theta", "105", "--w", "2", "--D", "2", "--hairs", str(M), "--n", str(N)]
+    assert main(["drop", *common, "--area", "50", "--json", "--out", str(tmp_path)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    d = drop.equilibrium(105.0 * DEG, 2.0, 2.0, n_hairs=M, area=50.0, n_segments=N)
+    hairs, gaps = drop.states(d.i_left, d.i_right, d.gap_codes)
+    assert out["gap_states"] == gaps and out["hair_states"] == hairs
+    assert "P1+" in gaps and "P1-" in gaps
+    np.testing.assert_allclose(out["contacts"], np.asarray(d.result.contacts), atol=1e-9)
+    assert out["theta_app_left_deg"] == pytest.approx(float(d.result.margins.theta_left) / DEG)
+    assert (tmp_path / "drop.png").is_file()
+    argv = ["hysteresis", *common, "--area-min", "44", "--area-max", "50", "--steps", "2"]
+    assert main([*argv, "--json", "--quiet"]) == 0
+    loop = json.loads(capsys.readouterr().out)["loop"]
+    assert len(loop["gap_states"]) == len(loop["area"]) == 5
+    assert all(len(g) == M - 1 for g in loop["gap_states"])
+    assert "P1+" in loop["gap_states"][0]

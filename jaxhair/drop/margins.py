@@ -11,7 +11,7 @@ import jax.numpy as jnp
 
 from jaxhair import pressure
 from jaxhair.drop import cap
-from jaxhair.drop.model import DropLayout, cap_angle, tips
+from jaxhair.drop.model import DropLayout, _contacts, cap_angle, features, hair_contacts, tips
 from jaxhair.params import HairParams
 
 __all__ = ["Margins", "margins"]
@@ -31,14 +31,23 @@ class Margins(NamedTuple):
             free surface's angle, through the liquid, to the tip's inner normal.
         recede_left, recede_right: chi - (2 theta_Y - pi), chi the angle through the liquid
             between the free surface and the edge gap's arc at the edge tip; < 0: the two
-            contacts meet on the tip, which dewets (the edge recedes by one hair).
+            contacts meet on the tip, which dewets (the edge recedes by one hair). Where the
+            edge gap's contact on the edge hair slides (its inner face wet below the tip):
+            theta_top - theta_Y + pi/2; < 0: the cap's contact passes round the tip onto the
+            wet inner face (the edge recedes).
         touch_left, touch_right: distance from the outer neighbour's tip to the cap's circle
             [L] where that tip lies on the cap's side of its chord, +inf otherwise (and for a
             drop at the end of the row); < 0: the cap has touched down on it (advance).
-        gaps: (M - 1, 2) Gibbs margins theta_Y - beta at both ends of every gap under the drop
-            (NaN elsewhere); beta is the angle between the gap arc's pull and the hair tangent
-            at the tip, and < 0 means that end slides down into the gap (the F gap depins).
-        floods: (M - 1,) the gap's arc reaches the substrate (exact lowest point below z = 0).
+        gaps: (M - 1, 2) Gibbs margins theta_Y - beta at both ends (a, b) of every gap under
+            the drop whose contact is pinned at its tip (NaN elsewhere: outside the drop, and
+            sliding contacts, which sit where the arc meets the hair at theta_Y); beta is the
+            angle between the gap arc's pull and the hair tangent at the tip, and < 0 means that
+            end slides down into the gap (it depins: F -> P1, P1 -> P2).
+        contacts: (M - 1, 2) arc lengths of every gap's two contacts [L] (1 at a pinned tip;
+            a sliding contact above 1 has climbed back to its tip, at or below 0 reached the
+            root).
+        floods: (M - 1,) the gap's arc reaches the substrate (exact lowest point below z = 0),
+            or one of its sliding contacts reached the hair's root.
     """
 
     phi: jax.Array
@@ -52,6 +61,7 @@ class Margins(NamedTuple):
     touch_left: jax.Array
     touch_right: jax.Array
     gaps: jax.Array
+    contacts: jax.Array
     floods: jax.Array
 
 
@@ -73,12 +83,13 @@ def _edge(t, u_cap, u_gap, theta):
     interface meets the surface at theta_Y, the cap's at polar angle theta_top - theta_Y from the
     hair's axis, which is on the tip while it lies within 90 deg of the axis toward the outside
     (beyond: the outer face wets) and above the gap arc's contact, at theta_Y - pi + (the arc's
-    angle to the normal) (at it: the liquid on the tip is gone)."""
+    angle to the normal) (at it: the liquid on the tip is gone). Returns (advance, recede,
+    theta_top)."""
     n_in = (t[1], -t[0])  # the hair's right normal, toward the drop
     theta_top = _angle(n_in[0], n_in[1], *u_cap)
     theta_top = jnp.mod(theta_top + 0.5 * jnp.pi, 2.0 * jnp.pi) - 0.5 * jnp.pi
     chi = jnp.mod(_angle(*u_gap, *u_cap), 2.0 * jnp.pi)
-    return theta + 0.5 * jnp.pi - theta_top, chi - (2.0 * theta - jnp.pi)
+    return theta + 0.5 * jnp.pi - theta_top, chi - (2.0 * theta - jnp.pi), theta_top
 
 
 def _touch(tx, tz, cx, cz, radius, ax, az, nx, nz, exists):
@@ -88,13 +99,19 @@ def _touch(tx, tz, cx, cz, radius, ax, az, nx, nz, exists):
     return jnp.where(exists & (side > 0.0), dist, jnp.inf)
 
 
-def margins(q, params: HairParams, where: DropLayout, phi=None) -> Margins:
-    """The drop's angles, pressure and margins (:class:`Margins`) at ``q``; ``phi`` defaults to
+def margins(q, params: HairParams, where: DropLayout, phi=None, contacts=None) -> Margins:
+    """The drop's angles, pressure and margins (:class:`Margins`) at ``q`` and the gaps'
+    ``contacts`` (default every gap end at its tip); ``phi`` defaults to
     :func:`jaxhair.drop.cap_angle`."""
+    contacts = _contacts(q, contacts)
     if phi is None:
-        phi = cap_angle(q, params, where)
+        phi = cap_angle(q, params, where, contacts)
     theta = params.theta
     t = tips(q, params)
+    f = features(q, contacts, params, where)
+    roots = params.D * jnp.arange(q.shape[0], dtype=q.dtype)
+    xa, za = roots[:-1] + f[:-1, 2], f[:-1, 3]  # gap g's contact a on hair g
+    xb, zb = roots[1:] + f[1:, 4], f[1:, 5]  # and b on hair g + 1
     xl, zl = jnp.dot(where.left, t.x), jnp.dot(where.left, t.z)
     xr, zr = jnp.dot(where.right, t.x), jnp.dot(where.right, t.z)
     psil, psir = jnp.dot(where.left, t.psi), jnp.dot(where.right, t.psi)
@@ -102,8 +119,8 @@ def margins(q, params: HairParams, where: DropLayout, phi=None) -> Margins:
     ex, ez = (xr - xl) / c, (zr - zl) / c
     kappa = cap.cap_curvature(c, phi)
 
-    # every gap's chord and its arc's pulls on both tips (the arc bulges to the chord's right)
-    dxg, dzg = t.x[1:] - t.x[:-1], t.z[1:] - t.z[:-1]
+    # every gap's chord and its arc's pulls on both contacts (the arc bulges to the chord's right)
+    dxg, dzg = xb - xa, zb - za
     cg = jnp.sqrt(dxg * dxg + dzg * dzg)
     alpha = pressure.arc_half_angle(cg, kappa)
     pax, paz = _rot(dxg / cg, dzg / cg, -alpha)
@@ -113,9 +130,13 @@ def margins(q, params: HairParams, where: DropLayout, phi=None) -> Margins:
     beta_a = jnp.arccos(jnp.clip(pax * sin_l + paz * cos_l, -1.0, 1.0))
     beta_b = jnp.arccos(jnp.clip(pbx * sin_r + pbz * cos_r, -1.0, 1.0))
     under = where.under > 0.5
-    gaps = jnp.where(under[:, None], jnp.stack([theta - beta_a, theta - beta_b], axis=-1), jnp.nan)
-    low = pressure.arc_lowest_z(t.x[:-1], t.z[:-1], t.x[1:], t.z[1:], kappa)
-    floods = under & (low < 0.0)
+    pinned = jnp.stack([where.free_a, where.free_b], axis=-1) < 0.5
+    gibbs = jnp.stack([theta - beta_a, theta - beta_b], axis=-1)
+    gaps = jnp.where(under[:, None] & pinned, gibbs, jnp.nan)
+    c_right, c_left = hair_contacts(contacts, where)
+    at = jnp.stack([c_right[:-1], c_left[1:]], axis=-1)
+    low = pressure.arc_lowest_z(xa, za, xb, zb, kappa)
+    floods = under & ((low < 0.0) | jnp.any(at <= 0.0, axis=-1))
 
     # the cap's pulls at its two ends
     ucl = _rot(ex, ez, phi)
@@ -125,10 +146,13 @@ def margins(q, params: HairParams, where: DropLayout, phi=None) -> Margins:
     right_gap = where.right[1:]
     ugl = (jnp.dot(left_gap, pax), jnp.dot(left_gap, paz))
     ugr = (jnp.dot(right_gap, pbx), jnp.dot(right_gap, pbz))
-    adv_l, rec_l = _edge((jnp.sin(psil), jnp.cos(psil)), ucl, ugl, theta)
+    adv_l, rec_l, top_l = _edge((jnp.sin(psil), jnp.cos(psil)), ucl, ugl, theta)
     # the right edge in the mirror image x -> -x, where it is a left edge
     mirror = lambda v: (-v[0], v[1])  # noqa: E731
-    adv_r, rec_r = _edge((-jnp.sin(psir), jnp.cos(psir)), mirror(ucr), mirror(ugr), theta)
+    adv_r, rec_r, top_r = _edge((-jnp.sin(psir), jnp.cos(psir)), mirror(ucr), mirror(ugr), theta)
+    # an edge hair wet on its inner face: the cap's contact passes round the tip onto it
+    rec_l = jnp.where(jnp.dot(left_gap, where.free_a) > 0.5, top_l - theta + 0.5 * jnp.pi, rec_l)
+    rec_r = jnp.where(jnp.dot(right_gap, where.free_b) > 0.5, top_r - theta + 0.5 * jnp.pi, rec_r)
     theta_left = jnp.arctan2(ucl[1], ucl[0])
     theta_right = jnp.arctan2(ucr[1], -ucr[0])
 
@@ -158,5 +182,6 @@ def margins(q, params: HairParams, where: DropLayout, phi=None) -> Margins:
         touch_l,
         touch_r,
         gaps,
+        at,
         floods,
     )

@@ -21,12 +21,13 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxhair.drop.cap import cap_area
-from jaxhair.drop.model import layout
+from jaxhair.drop.model import layout, pinned_contacts
 from jaxhair.drop.solve import DropResult, solve
 from jaxhair.params import HairParams, Scene, validate_params
 from jaxhair.results import RESULTS, primary
 
 __all__ = [
+    "GAP_STATES",
     "Drop",
     "Loop",
     "check_drop_args",
@@ -34,9 +35,11 @@ __all__ = [
     "equilibrium",
     "hysteresis",
     "loop_summary",
+    "states",
 ]
 
-_EDGE_CODES = RESULTS.edge_advances | RESULTS.edge_recedes
+_HANDLED = RESULTS.edge_advances | RESULTS.edge_recedes | RESULTS.depinned | RESULTS.contact_at_tip
+"""Findings the protocols act on (edge jumps, gap contacts released or pinned), not ends."""
 
 
 def _FATAL_NAME(code):  # noqa: N802 - reads as a table lookup
@@ -45,19 +48,48 @@ def _FATAL_NAME(code):  # noqa: N802 - reads as a table lookup
     return names[primary(int(code))]
 
 
+GAP_STATES = ("F", "P1+", "P1-", "P2")
+"""Labels of a gap under a drop (index = code): both contacts at the tips (F); pinned at the tip
+of hair g, its contact on hair g + 1 slid down (P1+); the mirror (P1-); both slid down (P2,
+the s0-gap of a doublet). The labels of :data:`jaxhair.dynamics.GAP_LABELS`; gaps outside the
+drop have code -1 ("dry")."""
+
+
+def states(i_left: int, i_right: int, gap_codes):
+    """(hair labels, gap labels) of a row (host side): gaps by :data:`GAP_STATES` ("dry"
+    outside the drop); hairs "dry" outside the drop, "edge" at its two edges, and inside it
+    the label of the gaps on both sides where they agree, "wall" where they differ (as
+    :data:`jaxhair.dynamics.HAIR_LABELS` reads a chain)."""
+    codes = [int(c) for c in gap_codes]
+    gaps = [GAP_STATES[c] if c >= 0 else "dry" for c in codes]
+    hairs = []
+    for n in range(len(codes) + 1):
+        if n in (i_left, i_right):
+            hairs.append("edge")
+        elif i_left < n < i_right:
+            hairs.append(gaps[n - 1] if codes[n - 1] == codes[n] else "wall")
+        else:
+            hairs.append("dry")
+    return hairs, gaps
+
+
 class Drop(NamedTuple):
     """A drop at equilibrium on a row: its edge hairs ``i_left``, ``i_right``, the solve
-    (:class:`jaxhair.drop.DropResult`), the jumps made to get there (list of dicts) and
-    ``stopped``: '' or why no pinned configuration was reached ('row_end': an edge reached the
-    end of the row; 'too_small': the drop receded to one gap and still recedes; 'jumps': more
-    jumps than hairs; in a protocol also the name of a finding of the solve that ends it, e.g.
-    'depinned', 'floods', 'unstable', 'max_iter': the drop is no longer on F tips)."""
+    (:class:`jaxhair.drop.DropResult`), the jumps made to get there (list of dicts),
+    ``stopped``: '' or why no equilibrium was reached ('row_end': an edge reached the end of
+    the row; 'too_small': the drop receded to one gap and still recedes; 'jumps': more jumps
+    than the row allows; 'contacts': its gap contacts kept switching between pinned and
+    sliding; in a protocol also the name of a finding of the solve that ends it, e.g. 'floods'
+    (a gap wets down to the substrate: C under the drop, not modelled), 'unstable',
+    'max_iter'), and ``gap_codes`` (M - 1,): every gap's state, an index into
+    :data:`GAP_STATES` (-1 outside the drop)."""
 
     i_left: int
     i_right: int
     result: DropResult
     jumps: list
     stopped: str
+    gap_codes: np.ndarray
 
 
 def check_drop_args(n_hairs, area, D, steps=None, area_max=None, span=None):
@@ -123,24 +155,72 @@ def _edge_events(m):
     return la, bool(m.recede_left < 0), ra, bool(m.recede_right < 0)
 
 
-def _solve(q, params, n_hairs, il, ir, area):
-    return solve(q, params, layout(n_hairs, il, ir, area, q.dtype))
+class _Config(NamedTuple):
+    """Where the drop sits and which gap contacts slide (host side): edge hairs and the
+    (M - 1, 2) bool mask of free contacts (columns a, b)."""
+
+    il: int
+    ir: int
+    free: np.ndarray
+
+    def moved(self, il, ir):
+        """The configuration with new edges: contacts of gaps no longer under the drop pin."""
+        gaps = np.arange(self.free.shape[0])
+        under = (gaps >= il) & (gaps < ir)
+        return _Config(il, ir, self.free & under[:, None])
+
+    def codes(self):
+        """Gap codes (:data:`GAP_STATES`, -1 outside the drop)."""
+        gaps = np.arange(self.free.shape[0])
+        under = (gaps >= self.il) & (gaps < self.ir)
+        code = self.free[:, 1].astype(int) + 2 * self.free[:, 0].astype(int)
+        return np.where(under, code, -1)
 
 
-def _relax(q, params, n_hairs, il, ir, area, jumps, step=None):
-    """Jump edges until the drop holds (or cannot: the reason string)."""
-    for _ in range(2 * n_hairs):
-        r = _solve(q, params, n_hairs, il, ir, area)
+def _solve(q, contacts, params, cfg: _Config, area):
+    n_hairs = q.shape[0]
+    where = layout(n_hairs, cfg.il, cfg.ir, area, q.dtype, cfg.free[:, 0], cfg.free[:, 1])
+    return solve(q, params, where, contacts)
+
+
+def _contact_events(r, cfg: _Config):
+    """The free-contact mask after this solve's contact events, or None if none: a pinned gap
+    end whose Gibbs margin fails slides (F -> P1, P1 -> P2), a sliding one that climbed past
+    its tip pins again."""
+    gibbs = np.asarray(r.margins.gaps)
+    release = np.where(np.isnan(gibbs), False, gibbs < 0.0)
+    climbed = cfg.free & (np.asarray(r.contacts) > 1.0)
+    if not (release.any() or climbed.any()):
+        return None
+    return (cfg.free | release) & ~climbed
+
+
+def _relax(q, contacts, params, cfg: _Config, area, jumps, step=None):
+    """Jump edges and release or pin gap contacts until the drop holds (or cannot: the reason
+    string). Returns (result, configuration, stopped)."""
+    n_hairs = q.shape[0]
+    seen = set()
+    for _ in range(4 * n_hairs):
+        r = _solve(q, contacts, params, cfg, area)
         la, lr, ra, rr = _edge_events(r.margins)
         if not (la or lr or ra or rr):
-            return r, il, ir, ""
+            free = _contact_events(r, cfg)
+            if free is None:
+                return r, cfg, ""
+            key = (cfg.il, cfg.ir, free.tobytes())
+            if key in seen:
+                return r, cfg, "contacts"
+            seen.add(key)
+            cfg = _Config(cfg.il, cfg.ir, free)
+            q, contacts = r.q, jnp.where(jnp.asarray(free), r.contacts, 1.0)
+            continue
         m = r.margins
-        new_il = il - 1 if la else (il + 1 if lr else il)
-        new_ir = ir + 1 if ra else (ir - 1 if rr else ir)
+        new_il = cfg.il - 1 if la else (cfg.il + 1 if lr else cfg.il)
+        new_ir = cfg.ir + 1 if ra else (cfg.ir - 1 if rr else cfg.ir)
         if new_il < 0 or new_ir > n_hairs - 1:
-            return r, il, ir, "row_end"
+            return r, cfg, "row_end"
         if new_ir - new_il < 1:
-            return r, il, ir, "too_small"
+            return r, cfg, "too_small"
         for side, adv, rec, theta in (
             ("left", la, lr, m.theta_left),
             ("right", ra, rr, m.theta_right),
@@ -155,8 +235,9 @@ def _relax(q, params, n_hairs, il, ir, area, jumps, step=None):
                         "theta_deg": float(theta) * 180.0 / math.pi,
                     }
                 )
-        il, ir, q = new_il, new_ir, r.q
-    return r, il, ir, "jumps"
+        cfg = cfg.moved(new_il, new_ir)
+        q, contacts = r.q, jnp.where(jnp.asarray(cfg.free), r.contacts, 1.0)
+    return r, cfg, "jumps"
 
 
 def equilibrium(
@@ -164,8 +245,8 @@ def equilibrium(
 ) -> Drop:
     """One equilibrium drop of liquid area ``area`` [L^2] on a row of ``n_hairs`` hairs
     (theta, omega in rad): placed on the tips over ``span`` gaps (default
-    :func:`default_span`), centred on the row, on straight hairs, relaxed by Newton and by edge
-    jumps until both edges hold."""
+    :func:`default_span`), centred on the row, on straight hairs, relaxed by Newton, edge jumps
+    and gap contacts that depin (or pin again) until both edges and every gap hold."""
     check_drop_args(n_hairs, area, D, span=span)
     k = default_span(area, D, n_hairs) if span is None else int(span)
     il = (int(n_hairs) - 1 - k) // 2
@@ -173,8 +254,9 @@ def equilibrium(
     dtype = jnp.result_type(float) if dtype is None else dtype
     q0 = jnp.zeros((int(n_hairs), int(n_segments)), dtype)
     jumps = []
-    r, il, ir, stopped = _relax(q0, params, int(n_hairs), il, il + k, area, jumps)
-    return Drop(il, ir, r, jumps, stopped)
+    cfg = _Config(il, il + k, np.zeros((int(n_hairs) - 1, 2), bool))
+    r, cfg, stopped = _relax(q0, pinned_contacts(n_hairs, dtype), params, cfg, area, jumps)
+    return Drop(cfg.il, cfg.ir, r, jumps, stopped, cfg.codes())
 
 
 class Loop(NamedTuple):
@@ -188,7 +270,11 @@ class Loop(NamedTuple):
         i_left, i_right: the edge hairs.
         pressure, energy: P [gamma/L] and E [gamma L] per step.
         area_error: |A(q) - A| per step [L^2] (the constraint's residual).
-        reason: the solve's RESULTS code per step (edge codes cleared: they caused the jumps).
+        reason: the solve's RESULTS code per step (the codes the protocol acts on cleared: edge
+            advances and recessions caused the jumps, depinned and contact_at_tip the gaps'
+            changes of state).
+        gap_codes: (steps, M - 1) every gap's state per step (:data:`GAP_STATES`, -1 outside
+            the drop).
         jumps: list of dicts (step, edge, kind, area, theta_deg) at the refined jump areas.
         stopped: '' or why the protocol ended early (:class:`Drop`).
     """
@@ -205,17 +291,18 @@ class Loop(NamedTuple):
     energy: np.ndarray
     area_error: np.ndarray
     reason: np.ndarray
+    gap_codes: np.ndarray
     jumps: list
     stopped: str
 
 
-def _refine(q, params, n_hairs, il, ir, a_hold, a_fail, halvings):
-    """Bisect the area between a_hold (both edges hold) and a_fail (an edge fails) on the same
-    span; returns (the area just before the jump, its result, the area just after)."""
-    r_hold = _solve(q, params, n_hairs, il, ir, a_hold)
+def _refine(q, contacts, params, cfg, a_hold, a_fail, halvings):
+    """Bisect the area between a_hold (both edges hold) and a_fail (an edge fails) in the same
+    configuration; returns (the area just before the jump, its result, the area just after)."""
+    r_hold = _solve(q, contacts, params, cfg, a_hold)
     for _ in range(halvings):
         mid = 0.5 * (a_hold + a_fail)
-        r = _solve(r_hold.q, params, n_hairs, il, ir, mid)
+        r = _solve(r_hold.q, r_hold.contacts, params, cfg, mid)
         if any(_edge_events(r.margins)):
             a_fail = mid
         else:
@@ -243,8 +330,9 @@ def hysteresis(
     ``span`` gaps, default :func:`default_span`), shrunk to ``area_min`` in ``steps`` steps (its
     edges recede) and grown back to ``area_max`` (they advance, if they can), as a needle in the
     drop would; each step a constrained minimum continued from the last; edges jump where they
-    let go (module docstring), the jump areas refined by ``refine`` bisections. ``progress``
-    prints a bar to stderr. Returns :class:`Loop`."""
+    let go (module docstring), the jump areas refined by ``refine`` bisections; gap contacts
+    under the drop slide where their Gibbs test fails and pin again where they climb back to
+    the tip. ``progress`` prints a bar to stderr. Returns :class:`Loop`."""
     check_drop_args(n_hairs, area_min, D, steps=steps, area_max=area_max, span=span)
     n_hairs = int(n_hairs)
     start = equilibrium(
@@ -261,19 +349,20 @@ def hysteresis(
     params = _hair_params(theta, w, D, omega, dtype)
     grow = np.linspace(area_min, area_max, int(steps) + 1)
     schedule = [(a, -1) for a in grow[::-1]] + [(a, 1) for a in grow[1:]]
-    rows, jumps = [], []
-    il, ir, r = start.i_left, start.i_right, start.result
+    rows, codes, jumps = [], [], []
+    cfg = _Config(start.i_left, start.i_right, _free_of(start.gap_codes))
+    r = start.result
     stopped = start.stopped
     a_prev = float(area_max)
     bar = _Progress(len(schedule)) if progress else None
     for k, (a, branch) in enumerate(schedule):
         if stopped:
             break
-        r_new = _solve(r.q, params, n_hairs, il, ir, a)
+        r_new = _solve(r.q, r.contacts, params, cfg, a)
         if any(_edge_events(r_new.margins)):
-            a_hold, r_hold, a_fail = _refine(r.q, params, n_hairs, il, ir, a_prev, a, refine)
+            a_hold, r_hold, a_fail = _refine(r.q, r.contacts, params, cfg, a_prev, a, refine)
             before = len(jumps)
-            _, il, ir, stopped = _relax(r_hold.q, params, n_hairs, il, ir, a_fail, jumps, k)
+            _, cfg_jump, stopped = _relax(r_hold.q, r_hold.contacts, params, cfg, a_fail, jumps, k)
             for j in jumps[before:]:  # the angles where the edge let go
                 j["theta_deg"] = (
                     float(
@@ -286,12 +375,14 @@ def hysteresis(
                 )
             if stopped:
                 break
-            r_new, il, ir, stopped = _relax(r_hold.q, params, n_hairs, il, ir, a, jumps, k)
+            r_new, cfg, stopped = _relax(r_hold.q, r_hold.contacts, params, cfg_jump, a, jumps, k)
+        elif _contact_events(r_new, cfg) is not None:
+            r_new, cfg, stopped = _relax(r_new.q, r_new.contacts, params, cfg, a, jumps, k)
         r = r_new
         a_prev = float(a)
         m = r.margins
-        fatal = int(r.reason) & ~_EDGE_CODES
-        if fatal:  # not a drop pinned at tips any more: record this step and stop
+        fatal = int(r.reason) & ~_HANDLED
+        if fatal and not stopped:  # not a drop the protocol can follow: record and stop
             stopped = _FATAL_NAME(fatal)
         rows.append(
             (
@@ -299,16 +390,17 @@ def hysteresis(
                 branch,
                 float(m.theta_left),
                 float(m.theta_right),
-                float(r.tip_x[il]),
-                float(r.tip_x[ir]),
-                il,
-                ir,
+                float(r.tip_x[cfg.il]),
+                float(r.tip_x[cfg.ir]),
+                cfg.il,
+                cfg.ir,
                 float(m.pressure),
                 float(r.energy),
                 abs(float(r.area) - a),
-                int(r.reason) & ~_EDGE_CODES,
+                int(r.reason) & ~_HANDLED,
             )
         )
+        codes.append(cfg.codes())
         if bar:
             bar.update(k + 1)
     if bar:
@@ -316,7 +408,16 @@ def hysteresis(
     # one dtype per recorded column, in the order of the row tuple above
     kinds = (float, int, float, float, float, float, int, int, float, float, float, int)
     cols = list(zip(*rows, strict=True)) if rows else [[] for _ in kinds]
-    return Loop(*(np.asarray(c, k) for c, k in zip(cols, kinds, strict=True)), jumps, stopped)
+    gap_codes = np.asarray(codes, int).reshape(len(codes), n_hairs - 1)
+    return Loop(
+        *(np.asarray(c, k) for c, k in zip(cols, kinds, strict=True)), gap_codes, jumps, stopped
+    )
+
+
+def _free_of(gap_codes):
+    """The (M - 1, 2) free-contact mask of gap codes (:data:`GAP_STATES`)."""
+    code = np.where(gap_codes < 0, 0, gap_codes)
+    return np.stack([code >= 2, code % 2 == 1], axis=-1)
 
 
 class _Progress:

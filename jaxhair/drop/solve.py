@@ -12,6 +12,7 @@ import jax.numpy as jnp
 from jaxhair.drop import cap
 from jaxhair.drop.margins import Margins, margins
 from jaxhair.drop.model import (
+    N_FEATURES,
     DropLayout,
     _area_of,
     _energy_of,
@@ -19,7 +20,9 @@ from jaxhair.drop.model import (
     area,
     cap_angle_value,
     energy_at,
-    tip_parts,
+    feature_parts,
+    hair_features,
+    pinned_contacts,
     tips,
 )
 from jaxhair.params import HairParams
@@ -41,6 +44,8 @@ class DropResult(NamedTuple):
 
     Attributes:
         q: (M, N) scaled curvatures of every hair at the solution.
+        contacts: (M - 1, 2) arc lengths of every gap's contacts (a on hair g, b on hair g + 1)
+            [L]; 1 for a contact pinned at its tip.
         margins: :class:`jaxhair.drop.Margins` (angles, pressure, every Gibbs margin).
         energy: free energy [gamma L per unit depth] relative to the dry straight row.
         area: the solution's liquid area [L^2] (the target, to ~1e-13 unless the cap angle sits
@@ -60,6 +65,7 @@ class DropResult(NamedTuple):
     """
 
     q: jax.Array
+    contacts: jax.Array
     margins: Margins
     energy: jax.Array
     area: jax.Array
@@ -74,37 +80,65 @@ class DropResult(NamedTuple):
     metastable: jax.Array
 
 
-def _reduced(params: HairParams, where: DropLayout, shape):
-    """(value, derivatives) of the reduced energy of flat curvatures x: the value E(q, phi*(q));
-    the derivatives (value, gradient, Hessian) from the Lagrangian in (q, phi) at the
-    multiplier P (module :mod:`jaxhair.drop.model`, :func:`lagrangian`): plain autodiff of a
-    function without the root inside, so the Hessian compiles as that of any energy."""
+def _layout_vars(n_hairs, n_seg):
+    """Index of every solver variable x = (q row by row, a (M - 1), b (M - 1)) in the per-hair
+    blocks V = (q_n, right contact, left contact) (M, N + 2), flattened: hair n's right
+    contact is gap n's a, its left contact gap n - 1's b."""
+    per = n_seg + 2
+    hair = jnp.arange(n_hairs)[:, None] * per
+    idx_q = (hair + jnp.arange(n_seg)[None, :]).reshape(-1)
+    gaps = jnp.arange(n_hairs - 1)
+    return jnp.concatenate([idx_q, gaps * per + n_seg, (gaps + 1) * per + n_seg + 1])
 
-    def value(x):
-        q = x.reshape(shape)
-        return energy_at(q, params, where, cap_angle_value(q, params, where))
+
+def _split(x, n_hairs, n_seg):
+    """(q (M, N), contacts (M - 1, 2)) from the solver's flat variables."""
+    k = n_hairs * n_seg
+    q = x[:k].reshape(n_hairs, n_seg)
+    return q, jnp.stack([x[k : k + n_hairs - 1], x[k + n_hairs - 1 :]], axis=-1)
+
+
+def _reduced(params: HairParams, where: DropLayout, shape):
+    """(value, derivatives) of the reduced energy of the flat variables x = (q, a, b): the value
+    E(q, c, phi*(q, c)); the derivatives (value, gradient, Hessian) from the Lagrangian in
+    (x, phi) at the multiplier P (module :mod:`jaxhair.drop.model`, :func:`lagrangian`): plain
+    autodiff of a function without the root inside, so the Hessian compiles as that of any
+    energy. The interfaces see a hair only through its :func:`jaxhair.drop.model.hair_features`
+    (tip, contacts, shoelace integrals, wetted lengths), so the Hessian is assembled from one
+    jet of those per hair (its block of the matrix) and one of the interfaces in the features:
+    J^T H_u J + sum_k dL/du_k d2 u_k / dV2 (block diagonal) + I / w^2 on the curvatures. Pinned
+    contacts are not variables: their rows and columns are replaced by a diagonal above the
+    Gershgorin bound of the rest (no step, no eigenvalue below the true spectrum's)."""
 
     n_hairs, n_seg = shape
-    roots = params.D * jnp.arange(n_hairs)
+    per = n_seg + 2
+    index = _layout_vars(n_hairs, n_seg)
+    free_contacts = jnp.concatenate([where.free_a, where.free_b]) > 0.5
 
-    def tip_one(q_row):  # one hair's tip relative to its root (a row of one hair, rooted at 0)
-        t = tips(q_row[None, :], params)
-        tip = jnp.stack([t.x[0], t.z[0]])
-        return tip, tip
+    def value(x):
+        q, contacts = _split(x, n_hairs, n_seg)
+        phi = cap_angle_value(q, params, where, contacts)
+        return energy_at(q, params, where, phi, contacts)
 
-    def tip_jet(q_row):  # (tip, d tip / dq, d2 tip / dq2) with one trace of the geometry
-        def first(v):
-            jac, tip = jax.jacfwd(tip_one, has_aux=True)(v)
-            return jac, (jac, tip)
+    def feature_one(v, free_r, free_l):  # one hair's features from V_n, pinned contacts at 1
+        c_right = 1.0 + free_r * (v[n_seg] - 1.0)
+        c_left = 1.0 + free_l * (v[n_seg + 1] - 1.0)
+        f = hair_features(v[:n_seg], c_right, c_left, params.omega)
+        return f, f
 
-        hes, (jac, tip) = jax.jacfwd(first, has_aux=True)(q_row)
-        return tip, jac, hes
+    def feature_jet(v, free_r, free_l):  # (features, d f / dV, d2 f / dV2), one trace
+        def first(u):
+            jac, f = jax.jacfwd(feature_one, has_aux=True)(u, free_r, free_l)
+            return jac, (jac, f)
 
-    def interfaces(u, where_):  # (E, A) of the interfaces at u = (x_0, z_0, ..., phi)
-        parts = tip_parts(u[:-1:2], u[1:-1:2], 0.0, where_)
+        hes, (jac, f) = jax.jacfwd(first, has_aux=True)(v)
+        return f, jac, hes
+
+    def interfaces(u, where_):  # (E, A) of the interfaces at u = (features flat, phi)
+        parts = feature_parts(u[:-1].reshape(n_hairs, N_FEATURES), 0.0, params, where_)
         return jnp.stack([_energy_of(parts, u[-1]), _area_of(parts, u[-1])])
 
-    def interface_jet(u):  # (value, gradients, Hessians) of (E, A), one trace
+    def interface_jet(u):  # (gradients, Hessians) of (E, A), one trace
         def first(v):
             jac = jax.jacrev(interfaces)(v, where)
             return jac, jac
@@ -113,36 +147,59 @@ def _reduced(params: HairParams, where: DropLayout, shape):
         return jac, hes
 
     def derivatives(x):
-        q = x.reshape(shape)
-        tip, jac, hes = jax.vmap(tip_jet)(q)  # (M, 2), (M, 2, N), (M, 2, N, N)
-        tx, tz = roots + tip[:, 0], tip[:, 1]
-        bending = 0.5 * jnp.dot(x, x) / params.w**2
-        parts = tip_parts(tx, tz, bending, where)
+        q, contacts = _split(x, n_hairs, n_seg)
+        one = jnp.ones((1,), x.dtype)
+        c_right = jnp.concatenate([contacts[:, 0], one])
+        c_left = jnp.concatenate([one, contacts[:, 1]])
+        free_r = jnp.concatenate([where.free_a, jnp.zeros((1,), x.dtype)])
+        free_l = jnp.concatenate([jnp.zeros((1,), x.dtype), where.free_b])
+        v = jnp.concatenate([q, c_right[:, None], c_left[:, None]], axis=-1)  # (M, N + 2)
+        f, jac, hes = jax.vmap(feature_jet)(v, free_r, free_l)  # (M, F), (M, F, V), (M, F, V, V)
+        bending = 0.5 * jnp.sum(q * q) / params.w**2
+        parts = feature_parts(f, bending, params, where)
         phi = _solve_phi(parts, where.area)
         kappa = cap.cap_curvature(parts.c, phi)
-        u = jnp.concatenate([jnp.stack([tx, tz], axis=-1).reshape(-1), phi[None]])
+        u = jnp.concatenate([f.reshape(-1), phi[None]])
         jac_u, hes_u = interface_jet(u)
         gu = jac_u[0] - kappa * jac_u[1]  # the Lagrangian E - P (A - A0), P held fixed
         hu = hes_u[0] - kappa * hes_u[1]
         au = jac_u[1]
-        gt = gu[:-1].reshape(n_hairs, 2)
-        # chain rule through the tips; J = d tips / d q is block diagonal (hair by hair)
-        g = x / params.w**2 + jnp.einsum("mc,mcn->mn", gt, jac).reshape(-1)
-        hut = hu[:-1, :-1].reshape(n_hairs, 2, n_hairs, 2)
-        h_qq = jnp.einsum("acn,acbd,bdk->anbk", jac, hut, jac)
-        blocks = jnp.einsum("mc,mcij->mij", gt, hes)  # sum_c dL/dT_c d2 T_c / dq2, per hair
-        h_qq = h_qq + jnp.einsum("mij,mk->mikj", blocks, jnp.eye(n_hairs, dtype=x.dtype))
-        n_vars = n_hairs * n_seg
-        h_qq = h_qq.reshape(n_vars, n_vars) + jnp.eye(n_vars, dtype=x.dtype) / params.w**2
-        flat_j = lambda v: jnp.einsum("mcn,mc->mn", jac, v.reshape(n_hairs, 2)).reshape(-1)  # noqa: E731
-        h_qp = flat_j(hu[:-1, -1])
-        a_q = flat_j(au[:-1])
-        dphi = -a_q / au[-1]  # d phi* / d q on the constraint
-        hred = h_qq + jnp.outer(h_qp, dphi) + jnp.outer(dphi, h_qp)
+        gf = gu[:-1].reshape(n_hairs, N_FEATURES)
+        # chain rule through the features; J = d f / d V is block diagonal (hair by hair)
+        n_v = n_hairs * per
+        bend_grad = jnp.concatenate([q / params.w**2, jnp.zeros((n_hairs, 2), x.dtype)], -1)
+        g_v = bend_grad.reshape(-1) + jnp.einsum("mc,mcn->mn", gf, jac).reshape(-1)
+        huf = hu[:-1, :-1].reshape(n_hairs, N_FEATURES, n_hairs, N_FEATURES)
+        h_vv = jnp.einsum("acn,acbd,bdk->anbk", jac, huf, jac)
+        blocks = jnp.einsum("mc,mcij->mij", gf, hes)  # sum_c dL/df_c d2 f_c / dV2, per hair
+        h_vv = h_vv + jnp.einsum("mij,mk->mikj", blocks, jnp.eye(n_hairs, dtype=x.dtype))
+        bend_diag = jnp.concatenate(
+            [jnp.ones((n_hairs, n_seg), x.dtype), jnp.zeros((n_hairs, 2), x.dtype)], -1
+        )
+        h_vv = h_vv.reshape(n_v, n_v) + jnp.diag(bend_diag.reshape(-1)) / params.w**2
+        flat_j = lambda w_: jnp.einsum("mcn,mc->mn", jac, w_.reshape(n_hairs, N_FEATURES))  # noqa: E731
+        h_vp = flat_j(hu[:-1, -1]).reshape(-1)
+        a_v = flat_j(au[:-1]).reshape(-1)
+        # back to the solver's variables, then the constraint's tangent space
+        g = g_v[index]
+        h_xx, h_xp, a_x = h_vv[index][:, index], h_vp[index], a_v[index]
+        dphi = -a_x / au[-1]  # d phi* / d x on the constraint
+        hred = h_xx + jnp.outer(h_xp, dphi) + jnp.outer(dphi, h_xp)
         hred = hred + hu[-1, -1] * jnp.outer(dphi, dphi)
-        return _energy_of(parts, phi), g, hred
+        return _energy_of(parts, phi), g, _pin(hred, free_contacts)
 
     return value, derivatives
+
+
+def _pin(h, free_contacts):
+    """The Hessian with the rows and columns of pinned contacts (not variables: the last
+    2 (M - 1) of x) replaced by a diagonal above the Gershgorin bound of the variables' block."""
+    n_q = h.shape[0] - free_contacts.shape[0]
+    var = jnp.concatenate([jnp.ones(n_q, bool), free_contacts])
+    both = var[:, None] & var[None, :]
+    h = jnp.where(both, h, 0.0)
+    bound = 1.0 + jnp.max(jnp.sum(jnp.abs(h), axis=1))
+    return h + jnp.diag(jnp.where(var, 0.0, bound))
 
 
 def _newton(value, derivatives, x0, gtol, max_iter):
@@ -204,13 +261,15 @@ def _newton(value, derivatives, x0, gtol, max_iter):
 
 
 def _result(x, fgh, shape, params, where, converged, iterations, failed):
-    q = x.reshape(shape)
-    phi = cap_angle_value(q, params, where)
-    m = margins(q, params, where, phi)
+    q, contacts = _split(x, *shape)
+    phi = cap_angle_value(q, params, where, contacts)
+    m = margins(q, params, where, phi, contacts)
     e, g, h = fgh
     lam = jnp.linalg.eigvalsh(h)
     t = tips(q, params)
-    finite = jnp.isfinite(e) & jnp.all(jnp.isfinite(q)) & jnp.isfinite(phi)
+    finite = jnp.isfinite(e) & jnp.all(jnp.isfinite(x)) & jnp.isfinite(phi)
+    free = jnp.stack([where.free_a, where.free_b], axis=-1) > 0.5
+    climbed = jnp.any(free & (m.contacts > 1.0))
     at_bound = (phi <= cap.PHI_MIN * (1 + 1e-9)) | (phi >= jnp.pi - cap.PHI_MIN * (1 + 1e-9))
     gap_ok = jnp.all(jnp.where(jnp.isnan(m.gaps), 0.0, m.gaps) >= 0.0)
     reason = combine(
@@ -227,12 +286,14 @@ def _result(x, fgh, shape, params, where, converged, iterations, failed):
         ),
         jnp.where((m.recede_left < 0) | (m.recede_right < 0), RESULTS.edge_recedes, 0),
         jnp.where(at_bound, RESULTS.cap_out_of_range, 0),
+        jnp.where(climbed, RESULTS.contact_at_tip, 0),
     ).astype(jnp.int32)
     return DropResult(
         q,
+        m.contacts,
         m,
         e,
-        area(q, params, where, phi),
+        area(q, params, where, phi, contacts),
         t.x,
         t.z,
         t.psi,
@@ -245,24 +306,46 @@ def _result(x, fgh, shape, params, where, converged, iterations, failed):
     )
 
 
-@functools.partial(jax.jit, static_argnames=("gtol", "max_iter"))
-def solve(q0, params: HairParams, where: DropLayout, *, gtol=GTOL, max_iter=MAX_ITER):
-    """The equilibrium drop nearest ``q0`` ((M, N) scaled curvatures; zeros: straight hairs) for
-    the hairs ``params`` (theta_Y, w, D, omega; scalars) and the drop ``where``
-    (:func:`jaxhair.drop.layout`): Newton on the area-constrained energy
-    :func:`jaxhair.drop.energy`, whose exact Hessian (the Lagrangian's, on the area
-    constraint's tangent space) is also the stability test. Jitted; the shapes of ``q0`` are
-    the only static structure, so every span and area of one row shares one program. Returns
-    :class:`DropResult`."""
+def _solve_one(q0, contacts0, params, where, gtol, max_iter):
     shape = q0.shape
     value, derivatives = _reduced(params, where, shape)
-    x, fgh, conv, it, failed = _newton(value, derivatives, q0.reshape(-1), gtol, max_iter)
+    x0 = jnp.concatenate([q0.reshape(-1), contacts0[:, 0], contacts0[:, 1]])
+    x, fgh, conv, it, failed = _newton(value, derivatives, x0, gtol, max_iter)
     return _result(x, fgh, shape, params, where, conv, it, failed)
 
 
+_solve = jax.jit(_solve_one, static_argnames=("gtol", "max_iter"))
+
+
+def solve(
+    q0, params: HairParams, where: DropLayout, contacts0=None, *, gtol=GTOL, max_iter=MAX_ITER
+):
+    """The equilibrium drop nearest ``q0`` ((M, N) scaled curvatures; zeros: straight hairs) and
+    ``contacts0`` ((M - 1, 2) arc lengths of the gaps' contacts, default all at the tips; only
+    those ``where`` marks free move) for the hairs ``params`` (theta_Y, w, D, omega; scalars)
+    and the drop ``where`` (:func:`jaxhair.drop.layout`): Newton on the area-constrained energy
+    :func:`jaxhair.drop.energy`, whose exact Hessian (the Lagrangian's, on the area
+    constraint's tangent space) is also the stability test. Jitted; the shapes of ``q0`` are
+    the only static structure, so every span, area and set of sliding contacts of one row
+    shares one program. Returns :class:`DropResult`."""
+    q0 = jnp.asarray(q0)
+    if contacts0 is None:
+        contacts0 = pinned_contacts(q0.shape[-2], q0.dtype)
+    return _solve(q0, jnp.asarray(contacts0, q0.dtype), params, where, gtol, max_iter)
+
+
+def solve_batch(
+    q0, params: HairParams, where: DropLayout, contacts0=None, *, gtol=GTOL, max_iter=MAX_ITER
+):
+    """:func:`solve` vmapped over a leading batch axis of ``q0``, of ``contacts0``, of every
+    ``params`` leaf and of every ``where`` leaf (a batch of drops: areas, spans, angles)."""
+    q0 = jnp.asarray(q0)
+    if contacts0 is None:
+        contacts0 = jnp.ones(q0.shape[:1] + (q0.shape[1] - 1, 2), q0.dtype)
+    return _solve_batch(q0, jnp.asarray(contacts0, q0.dtype), params, where, gtol, max_iter)
+
+
 @functools.partial(jax.jit, static_argnames=("gtol", "max_iter"))
-def solve_batch(q0, params: HairParams, where: DropLayout, *, gtol=GTOL, max_iter=MAX_ITER):
-    """:func:`solve` vmapped over a leading batch axis of ``q0``, of every ``params`` leaf and of
-    every ``where`` leaf (a batch of drops: areas, spans, angles)."""
-    one = lambda q, p, w: solve(q, p, w, gtol=gtol, max_iter=max_iter)  # noqa: E731
-    return jax.vmap(one)(q0, params, where)
+def _solve_batch(q0, contacts0, params, where, gtol, max_iter):
+    one = lambda q, c, p, w: _solve_one(q, c, p, w, gtol, max_iter)  # noqa: E731
+    return jax.vmap(one)(q0, contacts0, params, where)
