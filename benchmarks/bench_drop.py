@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 import jax
+import numpy as np
 
 jax.config.update("jax_enable_x64", True)
 
@@ -43,7 +44,13 @@ def one(theta, w, omega, hairs, steps, a_min, a_max):
         steps=steps,
     )
     s = drop.loop_summary(loop)
+    sliding = (loop.gap_codes > 0).sum(axis=1)  # gaps with a sliding contact, per step
+    shrink = loop.branch == -1
+    first = np.nonzero(shrink & (sliding > 0))[0]
     s.update(
+        steps_with_p1=int((sliding > 0).sum()),
+        most_p1_gaps=int(sliding.max()) if sliding.size else 0,
+        first_p1_area=float(loop.area[first[0]]) if first.size else None,
         theta_deg=theta,
         w=w,
         omega_deg=omega,
@@ -103,7 +110,10 @@ def main():
         f"timing: cold {timing['cold_s']:.1f} s, warm {timing['warm_s']:.1f} s for "
         f"{2 * steps} steps; load {load0:.2f} -> {os.getloadavg()[0]:.2f}"
     )
-    print("theta    w   Omega | adv L  adv R (bound) | rec L   rec R | f_right f_left | stop")
+    print(
+        "theta    w   Omega | adv L  adv R (bound) | rec L   rec R | f_right f_left | "
+        "P1 from A (most gaps) | stop"
+    )
     for r in rows:
         adv = r["advancing_deg"]
         bound = r["advancing_bound_deg"]
@@ -113,7 +123,7 @@ def main():
             f"{r['theta_deg']:5.0f} {r['w']:5.2f} {r['omega_deg']:5.1f} | {fmt(adv['left'])} "
             f"{fmt(adv['right'])} ({fmt(bound['left'])}/{fmt(bound['right'])}) | "
             f"{fmt(rec['left'])} {fmt(rec['right'])} | {fmt(f['right'])} {fmt(f['left'])} | "
-            f"{r['stopped'] or '-'}"
+            f"{fmt(r['first_p1_area'])} ({r['most_p1_gaps']}) | {r['stopped'] or '-'}"
         )
     try:
         import matplotlib

@@ -135,7 +135,7 @@ _MESSAGES = {
     RESULTS.cap_out_of_range: "no cap on this span holds the drop's area (half-angle at its bound: "
     "too little liquid for the span, or far too much)",
     RESULTS.contact_at_tip: "a contact sliding in a gap under a drop climbed back to its hair's "
-    "tip (it pins there: the protocol re-solves with it pinned)",
+    "tip, pushed upward (it pins there: the protocol re-solves with it pinned)",
     RESULTS.trust_region: "Newton's shift mu grew past max_shift without a decrease of the "
     "energy (no descent from the structured Hessian even close to steepest descent)",
 }

@@ -491,3 +491,30 @@ def test_cli_drop_and_hysteresis_json(tmp_path, capsys):
     assert len(loop["gap_states"]) == len(loop["area"]) == 5
     assert all(len(g) == M - 1 for g in loop["gap_states"])
     assert "P1+" in loop["gap_states"][0]
+
+
+def test_interior_p1_hairs_match_the_periodic_p1_under_the_drops_pressure():
+    """A wide drop (12 gaps, A = 230 L^2) on floppy hairs (theta_Y = 95 deg, w = 2) depins into
+    P1+ under its left half and P1- under its right half (a tip-tip doublet pair in the
+    middle, where the two meet). A hair in the middle of the P1+ region carries the periodic
+    P1 state under the drop's own pressure: its contact s0 and tip angle against the discrete
+    single-hair P1 under the same P (jaxhair.stored.discrete_point, N = 64; its own mesh error
+    5e-6 in s0, from N = 16 / 64 / 256) to 3e-3 in s0 and 0.3 deg (measured 1.6e-3 and 0.17 deg:
+    the region is six gaps wide and the drop's mesh N = 8; at N = 16 the angle moves 0.11 deg
+    closer, s0 by 1e-4, so what is left of s0 is the region's finite width)."""
+    from jaxhair import discrete, stored
+    from jaxhair.params import Scene, make_params
+
+    d = drop.equilibrium(95.0 * DEG, 2.0, 2.0, n_hairs=24, area=230.0, n_segments=N)
+    r = d.result
+    assert d.stopped == "" and bool(r.metastable), int(r.reason)
+    codes = d.gap_codes[d.i_left : d.i_right]
+    assert list(codes[:5]) == [1] * 5 and list(codes[-5:]) == [2] * 5
+    hair = d.i_left + 3  # its left contact is gap (hair - 1)'s b
+    s0_drop = float(r.contacts[hair - 1, 1])
+    scene = Scene("P1", pressure=True)
+    p = make_params(95.0 * DEG, 2.0, 2.0, scene=scene, pressure=float(r.margins.pressure))
+    verdict, _, psi_tip = stored.discrete_point(scene, p, discrete.mesh(64), 0.2)
+    assert bool(verdict.metastable)
+    assert s0_drop == pytest.approx(float(verdict.s0), abs=3e-3)
+    assert float(r.tip_psi[hair]) / DEG == pytest.approx(float(psi_tip) / DEG, abs=0.3)

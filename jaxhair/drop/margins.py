@@ -44,8 +44,8 @@ class Margins(NamedTuple):
             angle between the gap arc's pull and the hair tangent at the tip, and < 0 means that
             end slides down into the gap (it depins: F -> P1, P1 -> P2).
         contacts: (M - 1, 2) arc lengths of every gap's two contacts [L] (1 at a pinned tip;
-            a sliding contact above 1 has climbed back to its tip, at or below 0 reached the
-            root).
+            the solver keeps sliding ones in [0, 1]: at 1 one has climbed back to its tip, at 0
+            it reached the root).
         floods: (M - 1,) the gap's arc reaches the substrate (exact lowest point below z = 0),
             or one of its sliding contacts reached the hair's root.
     """

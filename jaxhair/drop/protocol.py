@@ -185,11 +185,11 @@ def _solve(q, contacts, params, cfg: _Config, area):
 
 def _contact_events(r, cfg: _Config):
     """The free-contact mask after this solve's contact events, or None if none: a pinned gap
-    end whose Gibbs margin fails slides (F -> P1, P1 -> P2), a sliding one that climbed past
-    its tip pins again."""
+    end whose Gibbs margin fails slides (F -> P1, P1 -> P2), a sliding one that the solve
+    stopped at its tip (pushed upward) pins again."""
     gibbs = np.asarray(r.margins.gaps)
     release = np.where(np.isnan(gibbs), False, gibbs < 0.0)
-    climbed = cfg.free & (np.asarray(r.contacts) > 1.0)
+    climbed = cfg.free & (np.asarray(r.contacts) >= 1.0 - 1e-12)
     if not (release.any() or climbed.any()):
         return None
     return (cfg.free | release) & ~climbed

@@ -191,58 +191,79 @@ def _reduced(params: HairParams, where: DropLayout, shape):
     return value, derivatives
 
 
-def _pin(h, free_contacts):
-    """The Hessian with the rows and columns of pinned contacts (not variables: the last
-    2 (M - 1) of x) replaced by a diagonal above the Gershgorin bound of the variables' block."""
-    n_q = h.shape[0] - free_contacts.shape[0]
-    var = jnp.concatenate([jnp.ones(n_q, bool), free_contacts])
-    both = var[:, None] & var[None, :]
+def _hold(h, held):
+    """The Hessian with the rows and columns of ``held`` variables replaced by a diagonal
+    above the Gershgorin bound of the others (no step along them, no eigenvalue below the
+    others' spectrum)."""
+    both = ~held[:, None] & ~held[None, :]
     h = jnp.where(both, h, 0.0)
     bound = 1.0 + jnp.max(jnp.sum(jnp.abs(h), axis=1))
-    return h + jnp.diag(jnp.where(var, 0.0, bound))
+    return h + jnp.diag(jnp.where(held, bound, 0.0))
 
 
-def _newton(value, derivatives, x0, gtol, max_iter):
+def _pin(h, free_contacts):
+    """The Hessian with the rows and columns of pinned contacts (not variables: the last
+    2 (M - 1) of x) held (:func:`_hold`)."""
+    n_q = h.shape[0] - free_contacts.shape[0]
+    return _hold(h, jnp.concatenate([jnp.zeros(n_q, bool), ~free_contacts]))
+
+
+def _newton(value, derivatives, x0, gtol, max_iter, lower, upper):
     """Minimise from ``x0`` by Newton steps on the exact Hessian, shifted by
     mu = max(0, 1e-8 - lambda_min) where it is not positive definite, with Armijo backtracking
-    (halvings). Every function is traced once (one call site each: the compile time of a drop
-    is that of one Hessian). Returns (x, (f, g, h) at x, converged, iterations, linesearch
-    failed)."""
+    (halvings), inside the box ``lower <= x <= upper`` (the sliding contacts between root and
+    tip) by projected Newton: a variable at its bound whose gradient pushes it outward is held
+    there for the step (its row and column taken out as for a pinned contact), the gradient
+    test is on the others, and the line search runs along the step projected on the box (a
+    contact left at its tip is pinned by the protocol, one at its root floods). Every function
+    is traced once (one call site each: the compile time of a drop is that of one Hessian).
+    Returns
+    (x, (f, projected g, h of the free variables) at x, converged, iterations, linesearch
+    failed, blocked: the projected step does not move)."""
     n = x0.shape[0]
 
     def cond(carry):
         return ~carry[2]
 
     def body(carry):
-        x, it, _, done, failed, exhausted = carry[:6]
+        x, it, _, done, failed, blocked = carry[:6]
         f, g, h = derivatives(x)
+        held = ((x >= upper) & (g < 0)) | ((x <= lower) & (g > 0))
+        g = jnp.where(held, 0.0, g)
+        h = _hold(h, held)
         small = jnp.max(jnp.abs(g)) < gtol
-        stop = small | (it >= max_iter)
         lam, vec = jnp.linalg.eigh(h)
         shift = jnp.maximum(0.0, 1e-8 - lam[0])
         step = -vec @ ((vec.T @ g) / (lam + shift))
-        slope = jnp.dot(g, step)
+        step = jnp.where(held, 0.0, step)
+        trial = lambda t: jnp.clip(x + t * step, lower, upper)  # noqa: E731 - projected path
+        one = jnp.ones((), x.dtype)
+        blocked = ~small & jnp.all(trial(one) == x)
+        stop = small | (it >= max_iter) | blocked
         # near the minimum the decrease ~ |g|^2 / lambda falls below the rounding of E: accept
         # a step whose energy is within 64 ulp of the Armijo line
         slack = 64.0 * jnp.finfo(x.dtype).eps * (1.0 + jnp.abs(f))
 
+        def armijo(t, f_new):
+            decrease = jnp.dot(g, trial(t) - x)  # along the projected path
+            return (f_new <= f + ARMIJO * decrease + slack) & jnp.isfinite(f_new)
+
         def bad(c):
             t, f_new, k = c
-            worse = ~(f_new <= f + ARMIJO * t * slope + slack) | ~jnp.isfinite(f_new)
-            return worse & (k < MAX_HALVINGS) & ~stop
+            return ~armijo(t, f_new) & (k < MAX_HALVINGS) & ~stop
 
         def halve(c):
             t, _, k = c
-            return 0.5 * t, value(x + 0.5 * t * step), k + 1
+            return 0.5 * t, value(trial(0.5 * t)), k + 1
 
         inf = jnp.asarray(jnp.inf, x.dtype)
-        t, f_new, _ = jax.lax.while_loop(bad, halve, (2.0 * jnp.ones((), x.dtype), inf, 0))
-        ok = (f_new <= f + ARMIJO * t * slope + slack) & jnp.isfinite(f_new)
+        t, f_new, _ = jax.lax.while_loop(bad, halve, (2.0 * one, inf, 0))
+        ok = armijo(t, f_new)
         moved = ok & ~stop
-        x_new = jnp.where(moved, x + t * step, x)
+        x_new = jnp.where(moved, trial(t), x)
         failed = ~ok & ~stop
         finished = stop | failed
-        return x_new, it + moved, finished, small, failed, it >= max_iter, f, g, h
+        return x_new, it + moved, finished, small, failed, blocked, f, g, h
 
     dtype = x0.dtype
     init = (
@@ -256,11 +277,11 @@ def _newton(value, derivatives, x0, gtol, max_iter):
         jnp.zeros((n,), dtype),
         jnp.zeros((n, n), dtype),
     )
-    x, it, _, done, failed, _, f, g, h = jax.lax.while_loop(cond, body, init)
-    return x, (f, g, h), done, it, failed
+    x, it, _, done, failed, blocked, f, g, h = jax.lax.while_loop(cond, body, init)
+    return x, (f, g, h), done, it, failed, blocked
 
 
-def _result(x, fgh, shape, params, where, converged, iterations, failed):
+def _result(x, fgh, shape, params, where, converged, iterations, failed, blocked):
     q, contacts = _split(x, *shape)
     phi = cap_angle_value(q, params, where, contacts)
     m = margins(q, params, where, phi, contacts)
@@ -269,12 +290,12 @@ def _result(x, fgh, shape, params, where, converged, iterations, failed):
     t = tips(q, params)
     finite = jnp.isfinite(e) & jnp.all(jnp.isfinite(x)) & jnp.isfinite(phi)
     free = jnp.stack([where.free_a, where.free_b], axis=-1) > 0.5
-    climbed = jnp.any(free & (m.contacts > 1.0))
+    climbed = jnp.any(free & (m.contacts >= 1.0 - 1e-12))
     at_bound = (phi <= cap.PHI_MIN * (1 + 1e-9)) | (phi >= jnp.pi - cap.PHI_MIN * (1 + 1e-9))
     gap_ok = jnp.all(jnp.where(jnp.isnan(m.gaps), 0.0, m.gaps) >= 0.0)
     reason = combine(
         jnp.where(finite, 0, RESULTS.nonfinite),
-        jnp.where(converged | failed, 0, RESULTS.max_iter),
+        jnp.where(converged | failed | blocked, 0, RESULTS.max_iter),
         jnp.where(failed, RESULTS.linesearch, 0),
         jnp.where(lam[0] > 0.0, 0, RESULTS.unstable),
         jnp.where(gap_ok, 0, RESULTS.depinned),
@@ -310,8 +331,14 @@ def _solve_one(q0, contacts0, params, where, gtol, max_iter):
     shape = q0.shape
     value, derivatives = _reduced(params, where, shape)
     x0 = jnp.concatenate([q0.reshape(-1), contacts0[:, 0], contacts0[:, 1]])
-    x, fgh, conv, it, failed = _newton(value, derivatives, x0, gtol, max_iter)
-    return _result(x, fgh, shape, params, where, conv, it, failed)
+    free = jnp.concatenate([jnp.zeros(q0.size, bool), where.free_a > 0.5, where.free_b > 0.5])
+    lower = jnp.where(free, 0.0, -jnp.inf).astype(x0.dtype)
+    upper = jnp.where(free, 1.0, jnp.inf).astype(x0.dtype)
+    x0 = jnp.clip(x0, lower, upper)
+    x, fgh, conv, it, failed, blocked = _newton(
+        value, derivatives, x0, gtol, max_iter, lower, upper
+    )
+    return _result(x, fgh, shape, params, where, conv, it, failed, blocked)
 
 
 _solve = jax.jit(_solve_one, static_argnames=("gtol", "max_iter"))
