@@ -17,11 +17,19 @@
   the F chain's Gibbs margins 55 -> 36 s; benchmarks/TESTSUITE.md, eighth pass). It changes how
   XLA's generated code is optimised, not what it computes (IEEE arithmetic at every level, no
   fast-math); the library's own settings are untouched.
+- OpenBLAS (behind numpy's and scipy's LAPACK, which jaxlib's CPU eigh, solves and
+  factorisations call) on one thread (``OPENBLAS_NUM_THREADS=1`` unless the caller sets it;
+  subprocesses inherit it): with two test workers on two cores its worker threads spin for
+  cores that are busy, which made a 96 x 96 eigh take 88 ms instead of 1 ms (measured) and
+  tests/test_drop.py 305 s instead of 206 s (cold cache, a benchmark beside it; one run each).
 """
 
 import faulthandler
 import gc
 import os
+
+# before numpy, scipy or jax load OpenBLAS (the module docstring): subprocesses inherit it
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
     os.environ["XLA_FLAGS"] = (
