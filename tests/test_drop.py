@@ -73,6 +73,27 @@ def test_gap_arc_against_mpmath(u):
     assert float(area) == pytest.approx(float(R**2 * (a - mp.sin(a) * mp.cos(a))), rel=tol)
 
 
+_HM, _HN = 5, 4  # the small row of the Hessian test: its programs take the layout as an argument
+
+
+def _reduced_energy(x, where):
+    solve_mod = importlib.import_module("jaxhair.drop.solve")
+    q, c = solve_mod._split(x, _HM, _HN)
+    return drop.energy(q, _params(115.0, 1.3, 2.0, 7.0), where, c)
+
+
+@jax.jit
+def _structured(x, where):
+    solve_mod = importlib.import_module("jaxhair.drop.solve")
+    return solve_mod._reduced(_params(115.0, 1.3, 2.0, 7.0), where, (_HM, _HN))[1](x)
+
+
+# one program each for both layouts of the test (pinned, sliding): the layout is traced
+_energy_jit = jax.jit(_reduced_energy)
+_grad_jit = jax.jit(jax.grad(_reduced_energy))
+_hessian_jit = jax.jit(jax.hessian(_reduced_energy))
+
+
 @pytest.mark.parametrize("sliding", [False, True], ids=["pinned", "sliding"])
 def test_structured_hessian_against_autodiff_and_differences(sliding):
     """The solver's gradient and Hessian (the Lagrangian's on the constraint's tangent space,
@@ -84,9 +105,7 @@ def test_structured_hessian_against_autodiff_and_differences(sliding):
     jax.hessian of the same reduced energy to 1e-10 and, times four random directions, central
     differences of the gradient (step 1e-6, error ~1e-9 relative to |H| ~ 1); it is
     symmetric; pinned contacts get no gradient and a diagonal above the rest's spectrum."""
-    solve_mod = importlib.import_module("jaxhair.drop.solve")
-    m, n = 5, 4
-    p = _params(115.0, 1.3, 2.0, 7.0)
+    m, n = _HM, _HN
     free_a, free_b = ([0, 1, 0, 0], [0, 1, 1, 0]) if sliding else (None, None)
     where = drop.layout(m, 1, 4, 8.0, free_a=free_a, free_b=free_b)
     key = jax.random.PRNGKey(3)
@@ -96,17 +115,13 @@ def test_structured_hessian_against_autodiff_and_differences(sliding):
     var = np.concatenate([np.ones(m * n, bool), np.asarray(where.free_a) > 0.5])
     var = np.concatenate([var, np.asarray(where.free_b) > 0.5])
     assert var.sum() == m * n + (3 if sliding else 0)
-    _, derivatives = solve_mod._reduced(p, where, (m, n))
-    derivatives = jax.jit(derivatives)
-    e, g, h = derivatives(x)
+    e, g, h = _structured(x, where)
 
-    def reduced(v):
-        qq, cc = solve_mod._split(v, m, n)
-        return drop.energy(qq, p, where, cc)
+    def f(v):
+        return _energy_jit(v, where)
 
-    f = jax.jit(reduced)
     assert float(e) == pytest.approx(float(f(x)), rel=1e-14)
-    np.testing.assert_allclose(g, jax.jit(jax.grad(f))(x), atol=1e-13)
+    np.testing.assert_allclose(g, _grad_jit(x, where), atol=1e-13)
     assert np.all(np.asarray(g)[~var] == 0.0)
     eps = 1e-6
     basis = np.eye(x.shape[0])[var]
@@ -114,11 +129,11 @@ def test_structured_hessian_against_autodiff_and_differences(sliding):
     np.testing.assert_allclose(np.asarray(fd), np.asarray(g)[var][-6:], atol=1e-8)
     np.testing.assert_allclose(h, h.T, atol=1e-13)
     hv = np.asarray(h)[np.ix_(var, var)]
-    np.testing.assert_allclose(hv, np.asarray(jax.hessian(f)(x))[np.ix_(var, var)], atol=1e-10)
+    np.testing.assert_allclose(hv, np.asarray(_hessian_jit(x, where))[np.ix_(var, var)], atol=1e-10)
     assert np.all(np.diag(np.asarray(h))[~var] > np.abs(np.linalg.eigvalsh(hv)).max())
     dirs = jax.random.normal(jax.random.PRNGKey(4), (4, x.shape[0])) * var
     for v in dirs:
-        fd_h = (derivatives(x + eps * v)[1] - derivatives(x - eps * v)[1]) / (2 * eps)
+        fd_h = (_structured(x + eps * v, where)[1] - _structured(x - eps * v, where)[1]) / (2 * eps)
         np.testing.assert_allclose(np.asarray(fd_h)[var], (h @ v)[var], atol=1e-7)
 
 
