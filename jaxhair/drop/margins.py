@@ -11,7 +11,15 @@ import jax.numpy as jnp
 
 from jaxhair import pressure
 from jaxhair.drop import cap
-from jaxhair.drop.model import DropLayout, _contacts, cap_angle, features, hair_contacts, tips
+from jaxhair.drop.model import (
+    DropLayout,
+    _contacts,
+    cap_angle,
+    contact_positions,
+    features,
+    hair_contacts,
+    tips,
+)
 from jaxhair.params import HairParams
 
 __all__ = ["Margins", "margins"]
@@ -108,10 +116,7 @@ def margins(q, params: HairParams, where: DropLayout, phi=None, contacts=None) -
         phi = cap_angle(q, params, where, contacts)
     theta = params.theta
     t = tips(q, params)
-    f = features(q, contacts, params, where)
-    roots = params.D * jnp.arange(q.shape[0], dtype=q.dtype)
-    xa, za = roots[:-1] + f[:-1, 2], f[:-1, 3]  # gap g's contact a on hair g
-    xb, zb = roots[1:] + f[1:, 4], f[1:, 5]  # and b on hair g + 1
+    xa, za, xb, zb = contact_positions(features(q, contacts, params, where), params.D)
     xl, zl = jnp.dot(where.left, t.x), jnp.dot(where.left, t.z)
     xr, zr = jnp.dot(where.right, t.x), jnp.dot(where.right, t.z)
     psil, psir = jnp.dot(where.left, t.psi), jnp.dot(where.right, t.psi)

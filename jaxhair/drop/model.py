@@ -30,14 +30,17 @@ __all__ = [
     "area",
     "cap_angle",
     "cap_angle_value",
+    "effective",
     "energy",
     "energy_at",
     "feature_parts",
     "features",
     "hair_contacts",
+    "contact_positions",
     "hair_features",
     "lagrangian",
     "layout",
+    "per_hair",
     "pinned_contacts",
     "tips",
 ]
@@ -191,14 +194,38 @@ def hair_features(q_row, c_right, c_left, omega):
     )
 
 
-def hair_contacts(contacts, where: DropLayout):
-    """Per hair (M,): its right contact (gap n's ``a``; the tip for the last hair) and its left
-    contact (gap n - 1's ``b``; the tip for the first), with pinned contacts put at the tip
-    (value 1, derivative 0): what :func:`hair_features` takes."""
+def per_hair(contacts, where: DropLayout):
+    """The gaps' contacts by hair (M,): each hair's right contact (gap n's ``a``; 1 for the
+    last hair) and left contact (gap n - 1's ``b``; 1 for the first), and whether each slides
+    (the masks of ``where``, 0 where a hair has no such gap)."""
     one = jnp.ones((1,), contacts.dtype)
-    a = 1.0 + where.free_a * (contacts[:, 0] - 1.0)
-    b = 1.0 + where.free_b * (contacts[:, 1] - 1.0)
-    return jnp.concatenate([a, one]), jnp.concatenate([one, b])
+    zero = jnp.zeros((1,), contacts.dtype)
+    return (
+        jnp.concatenate([contacts[:, 0], one]),
+        jnp.concatenate([one, contacts[:, 1]]),
+        jnp.concatenate([where.free_a, zero]),
+        jnp.concatenate([zero, where.free_b]),
+    )
+
+
+def effective(c, free):
+    """A contact's arc length where it slides (``free`` = 1), the tip (1, derivative 0) where it
+    is pinned (``free`` = 0)."""
+    return 1.0 + free * (c - 1.0)
+
+
+def hair_contacts(contacts, where: DropLayout):
+    """Per hair (M,): its right and left contacts (:func:`per_hair`) with pinned contacts put at
+    the tip (:func:`effective`): what :func:`hair_features` takes."""
+    c_right, c_left, free_right, free_left = per_hair(contacts, where)
+    return effective(c_right, free_right), effective(c_left, free_left)
+
+
+def contact_positions(f, D):
+    """Row-frame positions (xa, za, xb, zb) (M - 1,) of every gap's two contacts from the hairs'
+    features ``f`` (M, N_FEATURES): a on hair g, b on hair g + 1."""
+    roots = D * jnp.arange(f.shape[0], dtype=f.dtype)
+    return roots[:-1] + f[:-1, 2], f[:-1, 3], roots[1:] + f[1:, 4], f[1:, 5]
 
 
 def features(q, contacts, params: HairParams, where: DropLayout):
@@ -232,20 +259,18 @@ def feature_parts(f, bending, params: HairParams, where: DropLayout) -> _Parts:
     structure of the Hessian (:mod:`jaxhair.drop.solve`)."""
     roots = params.D * jnp.arange(f.shape[0], dtype=f.dtype)
     x, z = roots + f[:, 0], f[:, 1]
-    xa, za = roots + f[:, 2], f[:, 3]  # right contacts: gap n's a end on hair n
-    xb, zb = roots + f[:, 4], f[:, 5]  # left contacts: gap n - 1's b end on hair n
+    xa, za, xb, zb = contact_positions(f, params.D)
     # shoelace integrals in the row's frame: int (X0 + x) dz - z dx = local + X0 (z_tip - z_c)
-    ga = f[:, 6] + roots * (z - za)
-    gb = f[:, 7] + roots * (z - zb)
+    ga = f[:-1, 6] + roots[:-1] * (z[:-1] - za)  # down hair g from its tip to contact a
+    gb = f[1:, 7] + roots[1:] * (z[1:] - zb)  # up hair g + 1 from contact b to its tip
     xl, zl = jnp.dot(where.left, x), jnp.dot(where.left, z)
     xr, zr = jnp.dot(where.right, x), jnp.dot(where.right, z)
     c = jnp.sqrt((xr - xl) ** 2 + (zr - zl) ** 2)
-    dxg, dzg = xb[1:] - xa[:-1], zb[1:] - za[:-1]
+    dxg, dzg = xb - xa, zb - za
     c_gap = where.under * jnp.sqrt(dxg * dxg + dzg * dzg)
     # shoelace along the liquid's lower boundary from left to right (per gap: down hair g to
     # its contact, the chord to hair g + 1's contact, up to its tip), back along the edge chord
-    cross = xa[:-1] * zb[1:] - xb[1:] * za[:-1]
-    lower = jnp.sum(where.under * (cross - ga[:-1] + gb[1:]))
+    lower = jnp.sum(where.under * (xa * zb - xb * za - ga + gb))
     polygon = 0.5 * (lower + (xr * zl - xl * zr))
     wet = jnp.sum(where.under * (f[:-1, 8] + f[1:, 9]))
     return _Parts(c, c_gap, polygon, bending, -jnp.cos(params.theta) * wet)

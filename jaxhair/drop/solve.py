@@ -19,9 +19,11 @@ from jaxhair.drop.model import (
     _solve_phi,
     area,
     cap_angle_value,
+    effective,
     energy_at,
     feature_parts,
     hair_features,
+    per_hair,
     pinned_contacts,
     tips,
 )
@@ -121,8 +123,7 @@ def _reduced(params: HairParams, where: DropLayout, shape):
         return energy_at(q, params, where, phi, contacts)
 
     def feature_one(v, free_r, free_l):  # one hair's features from V_n, pinned contacts at 1
-        c_right = 1.0 + free_r * (v[n_seg] - 1.0)
-        c_left = 1.0 + free_l * (v[n_seg + 1] - 1.0)
+        c_right, c_left = effective(v[n_seg], free_r), effective(v[n_seg + 1], free_l)
         f = hair_features(v[:n_seg], c_right, c_left, params.omega)
         return f, f
 
@@ -148,11 +149,7 @@ def _reduced(params: HairParams, where: DropLayout, shape):
 
     def derivatives(x):
         q, contacts = _split(x, n_hairs, n_seg)
-        one = jnp.ones((1,), x.dtype)
-        c_right = jnp.concatenate([contacts[:, 0], one])
-        c_left = jnp.concatenate([one, contacts[:, 1]])
-        free_r = jnp.concatenate([where.free_a, jnp.zeros((1,), x.dtype)])
-        free_l = jnp.concatenate([jnp.zeros((1,), x.dtype), where.free_b])
+        c_right, c_left, free_r, free_l = per_hair(contacts, where)
         v = jnp.concatenate([q, c_right[:, None], c_left[:, None]], axis=-1)  # (M, N + 2)
         f, jac, hes = jax.vmap(feature_jet)(v, free_r, free_l)  # (M, F), (M, F, V), (M, F, V, V)
         bending = 0.5 * jnp.sum(q * q) / params.w**2
