@@ -20,6 +20,13 @@ user's script may do the same.
   the first two sweeps, and in 2 of 3 pytest runs; with it off, 0 of 14 (``benchmarks/
   TESTSUITE.md``). XLA reads ``XLA_FLAGS`` once, when the backend starts: call
   :func:`configure` before the first computation.
+- XLA:CPU's fusion emitters off (``--xla_cpu_use_fusion_emitters=false`` unless ``XLA_FLAGS``
+  names that flag): their code generation is slow to compile (openxla/xla#41173). Off, a cold
+  start compiles in about half the time (tests/test_analytic.py 230 -> 106 s of CPU,
+  tests/test_design.py 475 -> 214 s; a script of four entry points at XLA's default level 105 ->
+  88 s) and the compiled programs run as fast (batched minimiser, verdict grid, equilibria, a
+  drop solve: within the run-to-run spread; ``benchmarks/TESTSUITE.md``, tenth pass), with the
+  same arithmetic (no fast-math either way).
 """
 
 from __future__ import annotations
@@ -29,7 +36,14 @@ from pathlib import Path
 
 import jax
 
-__all__ = ["CACHE_ENV", "SCHEDULER_FLAG", "cache_dir", "configure", "memory_map_count"]
+__all__ = [
+    "CACHE_ENV",
+    "FUSION_FLAG",
+    "SCHEDULER_FLAG",
+    "cache_dir",
+    "configure",
+    "memory_map_count",
+]
 
 CACHE_ENV = "JAXHAIR_CACHE_DIR"
 _OFF = {"", "0", "off", "none", "false", "no"}
@@ -45,10 +59,23 @@ def cache_dir() -> Path | None:
 
 
 SCHEDULER_FLAG = "--xla_cpu_enable_concurrency_optimized_scheduler=false"
+FUSION_FLAG = "--xla_cpu_use_fusion_emitters=false"
+
+
+def _add_flag(flag: str) -> None:
+    """Append ``flag`` to ``XLA_FLAGS`` unless the flag's name is already there (the caller's
+    setting wins)."""
+    flags = os.environ.get("XLA_FLAGS", "")
+    if flag.split("=", 1)[0].lstrip("-") not in flags:
+        os.environ["XLA_FLAGS"] = f"{flags} {flag}".strip()
 
 
 def configure(
-    *, compile_cache: bool = True, async_dispatch: bool = False, concurrent_scheduler: bool = False
+    *,
+    compile_cache: bool = True,
+    async_dispatch: bool = False,
+    concurrent_scheduler: bool = False,
+    fusion_emitters: bool = False,
 ) -> Path | None:
     """Apply jaxhair's process settings; returns the cache directory in use (None if off).
 
@@ -57,11 +84,14 @@ def configure(
     CPU dispatch on (False, the default, turns it off: see the module docstring).
     ``concurrent_scheduler``: leave XLA:CPU's concurrency-optimized scheduler on (False, the
     default, adds :data:`SCHEDULER_FLAG` to ``XLA_FLAGS`` unless that flag is already named
-    there). Call before the first computation; calling again is harmless.
+    there). ``fusion_emitters``: leave XLA:CPU's fusion emitters on (False, the default, adds
+    :data:`FUSION_FLAG` the same way: half the compile time, see the module docstring). Call
+    before the first computation; calling again is harmless.
     """
-    flags = os.environ.get("XLA_FLAGS", "")
-    if not concurrent_scheduler and "xla_cpu_enable_concurrency_optimized_scheduler" not in flags:
-        os.environ["XLA_FLAGS"] = f"{flags} {SCHEDULER_FLAG}".strip()
+    if not concurrent_scheduler:
+        _add_flag(SCHEDULER_FLAG)
+    if not fusion_emitters:
+        _add_flag(FUSION_FLAG)
     jax.config.update("jax_cpu_enable_async_dispatch", bool(async_dispatch))
     path = cache_dir() if compile_cache else None
     if path is not None:

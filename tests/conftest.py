@@ -2,8 +2,10 @@
 
 - float64 (the library itself never flips this flag);
 - jaxhair's process settings (`jaxhair.runtime.configure`): synchronous CPU dispatch, which
-  removes the XLA:CPU hang seen with asynchronous dispatch (jax-ml/jax#25861), and the
-  persistent compilation cache (``$JAXHAIR_CACHE_DIR`` moves or disables it);
+  removes the XLA:CPU hang seen with asynchronous dispatch (jax-ml/jax#25861), the persistent
+  compilation cache (``$JAXHAIR_CACHE_DIR`` moves or disables it), and XLA:CPU's fusion
+  emitters off, which halves the suite's compile time (tests/test_design.py 475 -> 214 s of
+  CPU, cold; benchmarks/TESTSUITE.md, tenth pass);
 - compiled programs released after every test module (`jax.clear_caches()`), so that the
   process's memory-map count stays far below the kernel's `vm.max_map_count` over the whole
   suite; programs needed again come back from the persistent cache;

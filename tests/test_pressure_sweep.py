@@ -115,12 +115,17 @@ def test_cli_phase_discrete_under_pressure(tmp_path, pressure_sweep):
 
 
 @pytest.mark.parametrize(
-    "user_flags", ["", "--xla_cpu_enable_concurrency_optimized_scheduler=true"]
+    "user_flags",
+    [
+        "",
+        "--xla_cpu_enable_concurrency_optimized_scheduler=true",
+        "--xla_cpu_use_fusion_emitters=true",
+    ],
 )
 def test_configure_turns_the_deadlocking_scheduler_off_unless_the_user_chose(user_flags):
     """The sweeps above deadlocked inside XLA:CPU with its concurrency-optimized scheduler on
-    (jaxhair.runtime docstring); configure() turns it off before the backend starts, and leaves
-    a user's own choice of that flag alone."""
+    (jaxhair.runtime docstring); configure() turns it off before the backend starts, and the
+    slow-to-compile fusion emitters too, and leaves a user's own choice of either flag alone."""
     import os
     import subprocess
     import sys
@@ -137,4 +142,8 @@ def test_configure_turns_the_deadlocking_scheduler_off_unless_the_user_chose(use
     )
     assert out.returncode == 0, out.stderr
     flags = out.stdout.split()
-    assert flags == ([user_flags] if user_flags else [runtime.SCHEDULER_FLAG])
+    ours = [runtime.SCHEDULER_FLAG, runtime.FUSION_FLAG]
+    # the user's flag first and untouched, then ours for the flags the user did not name
+    assert flags == [user_flags] * bool(user_flags) + [
+        f for f in ours if not user_flags or f.split("=")[0] != user_flags.split("=")[0]
+    ]
