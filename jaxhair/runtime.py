@@ -20,13 +20,16 @@ user's script may do the same.
   the first two sweeps, and in 2 of 3 pytest runs; with it off, 0 of 14 (``benchmarks/
   TESTSUITE.md``). XLA reads ``XLA_FLAGS`` once, when the backend starts: call
   :func:`configure` before the first computation.
-- XLA:CPU's fusion emitters off (``--xla_cpu_use_fusion_emitters=false`` unless ``XLA_FLAGS``
-  names that flag): their code generation is slow to compile (openxla/xla#41173). Off, a cold
-  start compiles in about half the time (tests/test_analytic.py 230 -> 106 s of CPU,
-  tests/test_design.py 475 -> 214 s; a script of four entry points at XLA's default level 105 ->
-  88 s) and the compiled programs run as fast (batched minimiser, verdict grid, equilibria, a
-  drop solve: within the run-to-run spread; ``benchmarks/TESTSUITE.md``, tenth pass), with the
-  same arithmetic (no fast-math either way).
+- XLA:CPU's fusion emitters, optionally off (``configure(fusion_emitters=False)`` adds
+  ``--xla_cpu_use_fusion_emitters=false`` unless ``XLA_FLAGS`` names that flag; the default
+  leaves XLA's choice). Whether that compiles faster depends on the program (cold cache, one
+  process each; ``benchmarks/TESTSUITE.md``, tenth pass): the exact core's elliptic programs
+  compile in about half the time (tests/test_analytic.py 230 -> 106 s of CPU,
+  tests/test_design.py 475 -> 214 s), the minimiser's and the stored boundary programs take
+  longer (tests/test_minimise.py's convergence test 44 -> 65 s of wall time, the CLI's
+  boundaries 47 -> 62 s); the whole test suite, which sets it, takes ~20 % less. Run times
+  show no consistent change (``benchmarks/bench_compile_flags.py``), and the arithmetic is the
+  same (no fast-math either way).
 """
 
 from __future__ import annotations
@@ -75,7 +78,7 @@ def configure(
     compile_cache: bool = True,
     async_dispatch: bool = False,
     concurrent_scheduler: bool = False,
-    fusion_emitters: bool = False,
+    fusion_emitters: bool = True,
 ) -> Path | None:
     """Apply jaxhair's process settings; returns the cache directory in use (None if off).
 
@@ -84,9 +87,10 @@ def configure(
     CPU dispatch on (False, the default, turns it off: see the module docstring).
     ``concurrent_scheduler``: leave XLA:CPU's concurrency-optimized scheduler on (False, the
     default, adds :data:`SCHEDULER_FLAG` to ``XLA_FLAGS`` unless that flag is already named
-    there). ``fusion_emitters``: leave XLA:CPU's fusion emitters on (False, the default, adds
-    :data:`FUSION_FLAG` the same way: half the compile time, see the module docstring). Call
-    before the first computation; calling again is harmless.
+    there). ``fusion_emitters``: False adds :data:`FUSION_FLAG` the same way (XLA:CPU's fusion
+    emitters off: the exact core compiles in half the time, the minimiser slower; the module
+    docstring); True, the default, leaves XLA's choice. Call before the first computation;
+    calling again is harmless.
     """
     if not concurrent_scheduler:
         _add_flag(SCHEDULER_FLAG)

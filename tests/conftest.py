@@ -4,8 +4,10 @@
 - jaxhair's process settings (`jaxhair.runtime.configure`): synchronous CPU dispatch, which
   removes the XLA:CPU hang seen with asynchronous dispatch (jax-ml/jax#25861), the persistent
   compilation cache (``$JAXHAIR_CACHE_DIR`` moves or disables it), and XLA:CPU's fusion
-  emitters off, which halves the suite's compile time (tests/test_design.py 475 -> 214 s of
-  CPU, cold; benchmarks/TESTSUITE.md, tenth pass);
+  emitters off (``fusion_emitters=False``; subprocesses inherit the flag): the exact core's
+  programs compile in half the time, the minimiser's in ~1.5x, and the whole suite takes ~20 %
+  less (pytest 1930 -> 1539 s, clean-clone runs of the same commit's tests on the same machine;
+  benchmarks/TESTSUITE.md, tenth pass);
 - compiled programs released after every test module (`jax.clear_caches()`), so that the
   process's memory-map count stays far below the kernel's `vm.max_map_count` over the whole
   suite; programs needed again come back from the persistent cache;
@@ -44,7 +46,7 @@ import pytest  # noqa: E402
 from jaxhair import runtime  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
-runtime.configure()
+runtime.configure(fusion_emitters=False)
 faulthandler.enable()
 
 

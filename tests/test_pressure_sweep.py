@@ -115,24 +115,27 @@ def test_cli_phase_discrete_under_pressure(tmp_path, pressure_sweep):
 
 
 @pytest.mark.parametrize(
-    "user_flags",
+    "kwargs,user_flags,expected",
     [
-        "",
-        "--xla_cpu_enable_concurrency_optimized_scheduler=true",
-        "--xla_cpu_use_fusion_emitters=true",
+        ("", "", ["SCHEDULER"]),
+        ("", "--xla_cpu_enable_concurrency_optimized_scheduler=true", ["USER"]),
+        ("fusion_emitters=False", "", ["SCHEDULER", "FUSION"]),
+        ("fusion_emitters=False", "--xla_cpu_use_fusion_emitters=true", ["USER", "SCHEDULER"]),
     ],
 )
-def test_configure_turns_the_deadlocking_scheduler_off_unless_the_user_chose(user_flags):
+def test_configure_turns_the_deadlocking_scheduler_off_unless_the_user_chose(
+    kwargs, user_flags, expected
+):
     """The sweeps above deadlocked inside XLA:CPU with its concurrency-optimized scheduler on
-    (jaxhair.runtime docstring); configure() turns it off before the backend starts, and the
-    slow-to-compile fusion emitters too, and leaves a user's own choice of either flag alone."""
+    (jaxhair.runtime docstring); configure() turns it off before the backend starts (and the
+    fusion emitters where asked to), and leaves a user's own choice of either flag alone."""
     import os
     import subprocess
     import sys
 
     code = (
-        "import os; from jaxhair import runtime; runtime.configure(compile_cache=False); "
-        "print(os.environ['XLA_FLAGS'])"
+        f"import os; from jaxhair import runtime; runtime.configure(compile_cache=False, "
+        f"{kwargs}); print(os.environ['XLA_FLAGS'])"
     )
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
     if user_flags:
@@ -141,9 +144,5 @@ def test_configure_turns_the_deadlocking_scheduler_off_unless_the_user_chose(use
         [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120
     )
     assert out.returncode == 0, out.stderr
-    flags = out.stdout.split()
-    ours = [runtime.SCHEDULER_FLAG, runtime.FUSION_FLAG]
-    # the user's flag first and untouched, then ours for the flags the user did not name
-    assert flags == [user_flags] * bool(user_flags) + [
-        f for f in ours if not user_flags or f.split("=")[0] != user_flags.split("=")[0]
-    ]
+    names = {"USER": user_flags, "SCHEDULER": runtime.SCHEDULER_FLAG, "FUSION": runtime.FUSION_FLAG}
+    assert out.stdout.split() == [names[k] for k in expected]

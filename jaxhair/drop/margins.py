@@ -18,6 +18,7 @@ from jaxhair.drop.model import (
     contact_positions,
     features,
     hair_contacts,
+    sliding,
     tips,
 )
 from jaxhair.params import HairParams
@@ -135,7 +136,7 @@ def margins(q, params: HairParams, where: DropLayout, phi=None, contacts=None) -
     beta_a = jnp.arccos(jnp.clip(pax * sin_l + paz * cos_l, -1.0, 1.0))
     beta_b = jnp.arccos(jnp.clip(pbx * sin_r + pbz * cos_r, -1.0, 1.0))
     under = where.under > 0.5
-    pinned = jnp.stack([where.free_a, where.free_b], axis=-1) < 0.5
+    pinned = ~sliding(where)
     gibbs = jnp.stack([theta - beta_a, theta - beta_b], axis=-1)
     gaps = jnp.where(under[:, None] & pinned, gibbs, jnp.nan)
     c_right, c_left = hair_contacts(contacts, where)

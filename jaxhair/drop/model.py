@@ -42,6 +42,7 @@ __all__ = [
     "layout",
     "per_hair",
     "pinned_contacts",
+    "sliding",
     "tips",
 ]
 
@@ -206,6 +207,12 @@ def per_hair(contacts, where: DropLayout):
         jnp.concatenate([where.free_a, zero]),
         jnp.concatenate([zero, where.free_b]),
     )
+
+
+def sliding(where: DropLayout):
+    """(M - 1, 2) bool: which gap contacts slide, columns (a on hair g, b on hair g + 1) as in
+    the contacts array; the flat solver variables list the a column, then the b column."""
+    return jnp.stack([where.free_a, where.free_b], axis=-1) > 0.5
 
 
 def effective(c, free):

@@ -25,6 +25,7 @@ from jaxhair.drop.model import (
     hair_features,
     per_hair,
     pinned_contacts,
+    sliding,
     tips,
 )
 from jaxhair.params import HairParams
@@ -115,7 +116,7 @@ def _reduced(params: HairParams, where: DropLayout, shape):
     n_hairs, n_seg = shape
     per = n_seg + 2
     index = _layout_vars(n_hairs, n_seg)
-    free_contacts = jnp.concatenate([where.free_a, where.free_b]) > 0.5
+    free_contacts = sliding(where).T.reshape(-1)  # the flat order: a column, then b
 
     def value(x):
         q, contacts = _split(x, n_hairs, n_seg)
@@ -286,8 +287,7 @@ def _result(x, fgh, shape, params, where, converged, iterations, failed, blocked
     lam = jnp.linalg.eigvalsh(h)
     t = tips(q, params)
     finite = jnp.isfinite(e) & jnp.all(jnp.isfinite(x)) & jnp.isfinite(phi)
-    free = jnp.stack([where.free_a, where.free_b], axis=-1) > 0.5
-    climbed = jnp.any(free & (m.contacts >= 1.0 - 1e-12))
+    climbed = jnp.any(sliding(where) & (m.contacts >= 1.0 - 1e-12))
     at_bound = (phi <= cap.PHI_MIN * (1 + 1e-9)) | (phi >= jnp.pi - cap.PHI_MIN * (1 + 1e-9))
     gap_ok = jnp.all(jnp.where(jnp.isnan(m.gaps), 0.0, m.gaps) >= 0.0)
     reason = combine(
@@ -328,7 +328,7 @@ def _solve_one(q0, contacts0, params, where, gtol, max_iter):
     shape = q0.shape
     value, derivatives = _reduced(params, where, shape)
     x0 = jnp.concatenate([q0.reshape(-1), contacts0[:, 0], contacts0[:, 1]])
-    free = jnp.concatenate([jnp.zeros(q0.size, bool), where.free_a > 0.5, where.free_b > 0.5])
+    free = jnp.concatenate([jnp.zeros(q0.size, bool), sliding(where).T.reshape(-1)])
     lower = jnp.where(free, 0.0, -jnp.inf).astype(x0.dtype)
     upper = jnp.where(free, 1.0, jnp.inf).astype(x0.dtype)
     x0 = jnp.clip(x0, lower, upper)
