@@ -6,7 +6,7 @@
   compilation cache (``$JAXHAIR_CACHE_DIR`` moves or disables it), and XLA:CPU's fusion
   emitters off (``fusion_emitters=False``; subprocesses inherit the flag): the exact core's
   programs compile in half the time, the minimiser's in ~1.5x, and the whole suite takes ~20 %
-  less (pytest 1930 -> 1539 s, clean-clone runs of the same commit's tests on the same machine;
+  less (clean clones on the same machine and day: pytest 1930 s without it, 1539 s with it;
   benchmarks/TESTSUITE.md, tenth pass);
 - compiled programs released after every test module (`jax.clear_caches()`), so that the
   process's memory-map count stays far below the kernel's `vm.max_map_count` over the whole
